@@ -1,0 +1,209 @@
+"""Run scenarios headless: the public ``load`` and ``evaluate`` entry points and the metrics.
+
+``load`` returns a dm_env environment (a :class:`dm_control.composer.Environment`), usable with
+``dm_control.viewer.launch``; ``evaluate`` runs one episode without a viewer and returns the
+metrics and the time series.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from collections.abc import Callable, Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from dm_control import composer
+
+from khepera_mj.navigator import Mode
+from khepera_mj.scenario import Scenario, apply_overrides, load_scenario
+from khepera_mj.task import NavigationTask, StepRecord
+
+
+def _resolve(scenario: Scenario | str | Path, overrides: Mapping[str, Any] | None) -> Scenario:
+    resolved = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+    if overrides:
+        resolved = apply_overrides(resolved, overrides)
+    return resolved
+
+
+def load(
+    scenario: Scenario | str | Path,
+    tracker: str | None = None,
+    avoider: str | None = None,
+    seed: int | None = 0,
+    autopilot: bool = True,
+    overrides: Mapping[str, Any] | None = None,
+    **task_kwargs: Any,
+) -> composer.Environment:
+    """A dm_env environment for a scenario.
+
+    Args:
+        scenario: A :class:`Scenario`, a built-in name (``paper-s1``) or a TOML path.
+        tracker: ``smc`` | ``fuzzy`` | ``kanayama``; default: the scenario's.
+        avoider: ``fuzzy`` | ``wall-following``; default: the scenario's.
+        seed: Seed of the environment's random state (episode randomisation).
+        autopilot: If true, ``env.step(np.zeros(2))`` runs the navigator and the action is a
+            residual on its wheel speeds (m/s); if false the action is the raw wheel speeds.
+        overrides: ``{"navigator.speed": 0.2}``-style changes to the scenario.
+        **task_kwargs: Passed on to :class:`NavigationTask`.
+
+    Returns:
+        The environment; its time limit is the scenario's ``physics.time_limit``.
+    """
+    resolved = _resolve(scenario, overrides)
+    task = NavigationTask(
+        resolved, tracker=tracker, avoider=avoider, autopilot=autopilot, **task_kwargs
+    )
+    return composer.Environment(
+        task,
+        time_limit=resolved.physics.time_limit_s,
+        random_state=seed,
+        strip_singleton_obs_buffer_dim=True,
+        raise_exception_on_physics_error=True,
+    )
+
+
+@dataclasses.dataclass
+class EpisodeResult:
+    """What :func:`evaluate` returns.
+
+    Attributes:
+        metrics: The metrics dictionary (see :func:`compute_metrics`).
+        series: Per-control-period time series as arrays (``time_s``, ``pose``, ...).
+        task: The task, with its plan and trajectory.
+    """
+
+    metrics: dict[str, Any]
+    series: dict[str, np.ndarray]
+    task: NavigationTask
+
+
+def evaluate(
+    scenario: Scenario | str | Path,
+    tracker: str | None = None,
+    avoider: str | None = None,
+    seed: int = 0,
+    overrides: Mapping[str, Any] | None = None,
+    on_step: Callable[[composer.Environment, float], None] | None = None,
+    **task_kwargs: Any,
+) -> EpisodeResult:
+    """Runs one episode headless with the navigator and returns metrics and time series.
+
+    Args:
+        scenario: A :class:`Scenario`, a built-in name or a TOML path.
+        tracker: Tracker name (default: the scenario's).
+        avoider: Avoider name (default: the scenario's).
+        seed: Seed of the environment's random state.
+        overrides: Scenario overrides, as for :func:`load`.
+        on_step: Called after every control step with the environment and the episode time;
+            used for progress bars and video frames.
+        **task_kwargs: Passed on to :class:`NavigationTask`.
+    """
+    env = load(scenario, tracker=tracker, avoider=avoider, seed=seed, overrides=overrides,
+               **task_kwargs)
+    task: NavigationTask = env.task
+    start = time.perf_counter()
+    timestep = env.reset()
+    zero = np.zeros(2)
+    steps = 0
+    while not timestep.last():
+        timestep = env.step(zero)
+        steps += 1
+        if on_step is not None:
+            on_step(env, float(env.physics.data.time))
+    wall = time.perf_counter() - start
+    series = records_to_series(task.records)
+    reached = bool(task.should_terminate_episode(env.physics))
+    metrics = compute_metrics(task, series, reached, seed, wall)
+    metrics["sim_steps"] = steps * task.physics_steps_per_control_step
+    return EpisodeResult(metrics=metrics, series=series, task=task)
+
+
+def records_to_series(records: list[StepRecord]) -> dict[str, np.ndarray]:
+    """Stacks the task's per-step records into arrays keyed by field name."""
+    if not records:
+        return {f.name: np.zeros(0) for f in dataclasses.fields(StepRecord)}
+    return {
+        f.name: np.asarray([getattr(r, f.name) for r in records])
+        for f in dataclasses.fields(StepRecord)
+    }
+
+
+def compute_metrics(
+    task: NavigationTask,
+    series: dict[str, np.ndarray],
+    reached: bool,
+    seed: int,
+    wall_time_s: float,
+) -> dict[str, Any]:
+    """The episode metrics (SI units).
+
+    ``tracking_*`` are distances to the reference *point* while tracking; ``cross_track_rmse_m``
+    is the distance to the reference *path*; ``wheel_speed_variation`` is the mean absolute rate
+    of change of both measured wheel speeds (m/s^2), the paper's "stability of the two wheel
+    velocities".
+    """
+    scenario = task.scenario
+    t = series["time_s"]
+    pose = series["pose"]
+    mode = series["mode"]
+    dt = task.control_timestep
+    tracking = mode == Mode.TRACKING
+    point_error = np.hypot(pose[:, 0] - series["reference"][:, 0], pose[:, 1] - series["reference"][:, 1]) if len(t) else np.zeros(0)
+    path = task.trajectory.polyline(step_m=0.005)
+    cross = _distance_to_polyline(pose[:, :2], path) if len(t) else np.zeros(0)
+    steps = np.linalg.norm(np.diff(pose[:, :2], axis=0), axis=1) if len(t) > 1 else np.zeros(0)
+    wheel = series["wheel_speed_mps"]
+    variation = float(np.abs(np.diff(wheel, axis=0)).mean() / dt) if len(t) > 1 else 0.0
+    slip = series["slip"]
+    finite_slip = slip[np.isfinite(slip)] if len(t) else np.zeros(0)
+    switches = int(np.count_nonzero(np.diff(mode) != 0)) if len(t) > 1 else 0
+    goal_error = float(np.hypot(*(pose[-1, :2] - np.asarray(scenario.goal_xy_m)))) if len(t) else math.nan
+    drift = (
+        float(np.hypot(*(series["pose_estimate"][-1, :2] - pose[-1, :2]))) if len(t) else math.nan
+    )
+
+    def rms(values: np.ndarray) -> float:
+        return float(np.sqrt(np.mean(values**2))) if len(values) else math.nan
+
+    return {
+        "scenario": scenario.name,
+        "tracker": task.tracker_name,
+        "avoider": task.avoider_name,
+        "seed": seed,
+        "localization": scenario.navigator.localization,
+        "friction": scenario.physics.friction,
+        "reached_goal": reached,
+        "travel_time_s": float(t[-1]) if reached and len(t) else None,
+        "episode_time_s": float(t[-1]) if len(t) else 0.0,
+        "final_goal_distance_m": goal_error,
+        "collisions": int(task.contact_events),
+        "min_clearance_m": float(series["clearance_m"].min()) if len(t) else math.nan,
+        "path_length_m": float(steps.sum()),
+        "reference_length_m": float(task.trajectory.length_m),
+        "planned_to_optimal_ratio": float(task.plan.ratio),
+        "tracking_rmse_m": rms(point_error[tracking]),
+        "tracking_max_error_m": float(point_error[tracking].max()) if tracking.any() else math.nan,
+        "cross_track_rmse_m": rms(cross),
+        "avoidance_time_s": float(np.count_nonzero(mode == Mode.AVOIDING) * dt),
+        "mode_switches": switches,
+        "wheel_speed_variation": variation,
+        "mean_slip_ratio": float(np.abs(finite_slip).mean()) if len(finite_slip) else 0.0,
+        "max_slip_ratio": float(np.abs(finite_slip).max()) if len(finite_slip) else 0.0,
+        "odometry_drift_m": drift,
+        "sim_steps": 0,
+        "wall_time_s": float(wall_time_s),
+    }
+
+
+def _distance_to_polyline(points: np.ndarray, polyline: np.ndarray) -> np.ndarray:
+    """Distance (m) from each point (N, 2) to a densely sampled polyline (M, 2), in chunks."""
+    out = np.empty(len(points))
+    for start in range(0, len(points), 256):
+        chunk = points[start : start + 256]
+        d = np.hypot(chunk[:, None, 0] - polyline[None, :, 0], chunk[:, None, 1] - polyline[None, :, 1])
+        out[start : start + 256] = d.min(axis=1)
+    return out

@@ -1,0 +1,213 @@
+"""Figures like the paper's, drawn with matplotlib (Agg backend, PNG files).
+
+- :func:`plot_plan`: the off-line phase (Figs. 4-8): nodes, edge control points, roadmap, route.
+- :func:`plot_episode`: trajectory over the reference with obstacles and avoidance segments
+  (Figs. 27-43), tracking errors x_e, y_e, a_e (Figs. 15, 18) and wheel speeds (Figs. 16, 19).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib import patches  # noqa: E402
+
+from khepera_mj.navigator import Mode  # noqa: E402
+from khepera_mj.scenario import Scenario  # noqa: E402
+from planners.world import Box, Circle  # noqa: E402
+
+KNOWN_COLOUR = "#8c5ac0"
+UNEXPECTED_COLOUR = "#3a9b4a"
+MOVING_COLOUR = "#e08a26"
+
+
+def _draw_shape(ax, shape: Box | Circle, colour: str, filled: bool = True, **kwargs) -> None:
+    style = {"facecolor": colour if filled else "none", "edgecolor": colour, "lw": 1.5}
+    style.update(kwargs)
+    if isinstance(shape, Box):
+        ax.add_patch(
+            patches.Rectangle(
+                (shape.x_min_m, shape.y_min_m),
+                shape.x_max_m - shape.x_min_m,
+                shape.y_max_m - shape.y_min_m,
+                **style,
+            )
+        )
+    else:
+        ax.add_patch(patches.Circle((shape.x_m, shape.y_m), shape.radius_m, **style))
+
+
+def draw_world(ax, scenario: Scenario, unexpected: bool = True) -> None:
+    """Arena outline, known obstacles (purple) and, optionally, unexpected ones (green)."""
+    width, height = scenario.arena_size_m
+    ax.add_patch(patches.Rectangle((0, 0), width, height, fill=False, edgecolor="k", lw=2))
+    for shape in scenario.known:
+        _draw_shape(ax, shape, KNOWN_COLOUR, alpha=0.85)
+    if unexpected:
+        for item in scenario.unexpected:
+            colour = MOVING_COLOUR if item.moving is not None else UNEXPECTED_COLOUR
+            _draw_shape(ax, item.shape, colour, alpha=0.85)
+            if item.moving is not None:
+                path = np.asarray(item.moving.path_m)
+                ax.plot(path[:, 0], path[:, 1], ls=":", color=MOVING_COLOUR, lw=1.5)
+    sx, sy, _ = scenario.start_pose
+    gx, gy = scenario.goal_xy_m
+    ax.plot(sx, sy, "o", color="tab:blue", ms=8, label="start")
+    ax.plot(gx, gy, "*", color="tab:red", ms=14, label="goal")
+    ax.set_xlim(-0.1, width + 0.1)
+    ax.set_ylim(-0.1, height + 0.1)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+
+
+def plot_plan(scenario: Scenario, plan, trajectory, path: str | Path) -> Path:
+    """The off-line phase as in the paper's Figs. 4-8, written to a PNG.
+
+    Args:
+        scenario: The scenario (for the map, start and goal).
+        plan: The :class:`planners.roadmap.Plan`.
+        trajectory: The :class:`planners.trajectory.ReferenceTrajectory` built from it.
+        path: Output PNG path.
+    """
+    fig, ax = plt.subplots(figsize=(7, 7))
+    draw_world(ax, scenario, unexpected=False)
+    for edge in plan.edges:
+        pts = _edge_curve(edge)
+        ax.plot(pts[:, 0], pts[:, 1], color="0.6", lw=0.8, zorder=1)
+        cps = np.asarray(edge.control_points)
+        ax.plot(cps[:, 0], cps[:, 1], ".", color="tab:green", ms=3, zorder=2)
+    nodes = np.asarray(plan.nodes)
+    ax.plot(nodes[:, 0], nodes[:, 1], "*", color="tab:red", ms=10, label="nodes", zorder=3)
+    for i, (x, y) in enumerate(nodes):
+        ax.annotate(f"P{i + 1}", (x, y), textcoords="offset points", xytext=(4, 4), fontsize=8)
+    route = trajectory.polyline(step_m=0.01)
+    ax.plot(route[:, 0], route[:, 1], color="tab:red", lw=2.2, label="route (B-spline)", zorder=4)
+    cps = np.asarray(plan.control_points)
+    ax.plot(cps[:, 0], cps[:, 1], "s", mfc="none", color="tab:green", ms=5,
+            label=f"{len(cps)} control points", zorder=5)
+    ax.set_title(
+        f"{scenario.name}: route {plan.length_m:.2f} m, "
+        f"{plan.ratio:.3f} x the shortest ({plan.optimal_length_m:.2f} m)"
+    )
+    ax.legend(loc="upper right", fontsize=8)
+    return _save(fig, path)
+
+
+def _edge_curve(edge) -> np.ndarray:
+    samples = getattr(edge, "samples", None)
+    if samples is not None:
+        return np.asarray(samples)
+    return np.asarray(edge.control_points)
+
+
+def plot_episode(
+    scenario: Scenario,
+    trajectory,
+    series: dict[str, np.ndarray],
+    path: str | Path,
+    title: str = "",
+) -> Path:
+    """Trajectory, tracking errors and wheel speeds of one episode, written to a PNG."""
+    fig = plt.figure(figsize=(13, 7.5))
+    grid = fig.add_gridspec(3, 2, width_ratios=(1.15, 1.0))
+    ax = fig.add_subplot(grid[:, 0])
+    draw_world(ax, scenario)
+    ref = trajectory.polyline(step_m=0.01)
+    ax.plot(ref[:, 0], ref[:, 1], color="tab:red", lw=1.6, label="reference")
+    pose = series["pose"]
+    mode = series["mode"]
+    if len(pose):
+        for segment, avoiding in _segments(mode == Mode.AVOIDING):
+            pts = pose[segment]
+            ax.plot(
+                pts[:, 0],
+                pts[:, 1],
+                color="tab:blue" if avoiding else "tab:green",
+                lw=2.0 if avoiding else 1.4,
+            )
+        ax.plot([], [], color="tab:green", label="tracking")
+        ax.plot([], [], color="tab:blue", label="avoiding")
+    ax.legend(loc="upper right", fontsize=8)
+    ax.set_title(title or scenario.name)
+
+    t = series["time_s"]
+    err = series["error"]
+    ax1 = fig.add_subplot(grid[0, 1])
+    if len(t):
+        ax1.plot(t, err[:, 0] * 1000, label="x_e")
+        ax1.plot(t, err[:, 1] * 1000, label="y_e")
+    ax1.set_ylabel("error (mm)")
+    ax1.legend(fontsize=8)
+    _shade(ax1, t, mode)
+    ax2 = fig.add_subplot(grid[1, 1], sharex=ax1)
+    if len(t):
+        ax2.plot(t, np.degrees(err[:, 2]), color="tab:purple", label="a_e")
+    ax2.set_ylabel("heading error (deg)")
+    ax2.legend(fontsize=8)
+    _shade(ax2, t, mode)
+    ax3 = fig.add_subplot(grid[2, 1], sharex=ax1)
+    wheels = series["wheel_speed_mps"]
+    if len(t):
+        ax3.plot(t, wheels[:, 0], label="V_L")
+        ax3.plot(t, wheels[:, 1], label="V_R")
+    ax3.set_ylabel("wheel speed (m/s)")
+    ax3.set_xlabel("time (s)")
+    ax3.legend(fontsize=8)
+    _shade(ax3, t, mode)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def _segments(flags: np.ndarray) -> list[tuple[slice, bool]]:
+    """Runs of equal flags as (slice, flag), each overlapping the next by one sample."""
+    if len(flags) == 0:
+        return []
+    edges = np.flatnonzero(np.diff(flags.astype(int))) + 1
+    starts = np.concatenate(([0], edges))
+    ends = np.concatenate((edges, [len(flags)]))
+    return [(slice(s, min(e + 1, len(flags))), bool(flags[s])) for s, e in zip(starts, ends, strict=True)]
+
+
+def _shade(ax, t: np.ndarray, mode: np.ndarray) -> None:
+    for segment, avoiding in _segments(mode == Mode.AVOIDING):
+        if avoiding:
+            ax.axvspan(t[segment][0], t[segment][-1], color="tab:blue", alpha=0.12, lw=0)
+    ax.grid(alpha=0.3)
+
+
+def plot_comparison(rows: Sequence[dict], path: str | Path) -> Path:
+    """Bar chart of travel time per tracker x avoider pair for each scenario."""
+    scenarios = sorted({r["scenario"] for r in rows})
+    pairs = sorted({f"{r['tracker']} + {r['avoider']}" for r in rows})
+    fig, ax = plt.subplots(figsize=(max(6, 1.6 * len(scenarios) * len(pairs) / 2), 4))
+    width = 0.8 / max(len(pairs), 1)
+    for j, pair in enumerate(pairs):
+        values = []
+        for name in scenarios:
+            match = [
+                r for r in rows if r["scenario"] == name and f"{r['tracker']} + {r['avoider']}" == pair
+            ]
+            value = match[0]["travel_time_s"] if match else None
+            values.append(np.nan if value is None else value)
+        ax.bar(np.arange(len(scenarios)) + j * width, values, width, label=pair)
+    ax.set_xticks(np.arange(len(scenarios)) + 0.4 - width / 2, scenarios)
+    ax.set_ylabel("travel time (s)")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def _save(fig, path: str | Path) -> Path:
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(f".{out.name}.partial.png")
+    fig.savefig(tmp, dpi=110)
+    plt.close(fig)
+    tmp.replace(out)
+    return out

@@ -1,0 +1,87 @@
+"""Wheel odometry from the encoders: where the robot believes it is when no one tells it.
+
+Pure numpy. Integrates the paper's kinematic model (eq. 1) in closed form over each encoder
+increment (an arc of constant curvature), using the wheel radius and wheel base the robot
+*believes*; when a wheel slips or its radius is mis-calibrated, the estimate drifts, as on the
+real robot.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+
+@dataclasses.dataclass(frozen=True)
+class OdometryParams:
+    """What the odometry believes about the robot.
+
+    Attributes:
+        wheel_radius_m: Believed wheel radius (m); the real Khepera IV's is 0.021 m.
+        wheel_base_m: Believed distance between the wheel contact points (m).
+    """
+
+    wheel_radius_m: float = 0.021
+    wheel_base_m: float = 0.1054
+
+    def __post_init__(self) -> None:
+        if not (self.wheel_radius_m > 0 and math.isfinite(self.wheel_radius_m)):
+            raise ValueError(f"wheel_radius_m: expected > 0, got {self.wheel_radius_m!r}")
+        if not (self.wheel_base_m > 0 and math.isfinite(self.wheel_base_m)):
+            raise ValueError(f"wheel_base_m: expected > 0, got {self.wheel_base_m!r}")
+
+
+class Odometry:
+    """Dead reckoning from wheel encoder angles.
+
+    Args:
+        params: Believed geometry.
+    """
+
+    def __init__(self, params: OdometryParams | None = None) -> None:
+        self.params = params or OdometryParams()
+        self.pose = np.zeros(3)
+        self._angles: np.ndarray | None = None
+
+    def reset(self, pose: Sequence[float], wheel_angles_rad: Sequence[float]) -> None:
+        """Starts from a known pose ``(x_m, y_m, heading_rad)`` and encoder angles (rad)."""
+        self.pose = np.asarray(pose, dtype=float).copy()
+        self._angles = np.asarray(wheel_angles_rad, dtype=float).copy()
+
+    def update(self, wheel_angles_rad: Sequence[float]) -> np.ndarray:
+        """Advances the estimate by the encoder change since the last call.
+
+        Args:
+            wheel_angles_rad: ``(left, right)`` wheel angles (rad), forward positive.
+
+        Returns:
+            The new estimated pose ``(x_m, y_m, heading_rad)``.
+        """
+        angles = np.asarray(wheel_angles_rad, dtype=float)
+        if self._angles is None:
+            raise RuntimeError("Odometry.update called before reset")
+        d_left, d_right = (angles - self._angles) * self.params.wheel_radius_m
+        self._angles = angles.copy()
+        self.pose = integrate_arc(self.pose, d_left, d_right, self.params.wheel_base_m)
+        return self.pose
+
+
+def integrate_arc(
+    pose: np.ndarray, d_left_m: float, d_right_m: float, wheel_base_m: float
+) -> np.ndarray:
+    """Eq. 1 integrated exactly for wheel travels ``d_left_m``, ``d_right_m`` at constant ratio."""
+    x, y, a = pose
+    ds = 0.5 * (d_left_m + d_right_m)
+    da = (d_right_m - d_left_m) / wheel_base_m
+    if abs(da) < 1e-9:
+        x += ds * math.cos(a + 0.5 * da)
+        y += ds * math.sin(a + 0.5 * da)
+    else:
+        radius = ds / da
+        x += radius * (math.sin(a + da) - math.sin(a))
+        y -= radius * (math.cos(a + da) - math.cos(a))
+    a = (a + da + math.pi) % (2 * math.pi) - math.pi
+    return np.array([x, y, a])

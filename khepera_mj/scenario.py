@@ -1,0 +1,577 @@
+"""Scenario files: the public TOML format users write their own navigation problems in.
+
+Units are metres, seconds and radians; the world frame has x to the right, y up and its origin
+at the arena's lower-left corner. Every table and key is checked: an unknown key, a wrong type or
+an out-of-range value raises :class:`ScenarioError` whose one-line message names the file, the
+key and what was expected. Geometry that the planner can check before any physics runs (a start
+or goal outside the arena or inside a known obstacle, a moving obstacle's path leaving the arena)
+is checked here too.
+
+Built-in scenarios ship inside the package (``khepera_mj/scenarios/*.toml``) and are found
+through :mod:`importlib.resources`; :func:`load_scenario` takes either such a name or a path.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from collections.abc import Mapping, Sequence
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from planners.world import Box, Circle, WorldMap
+
+TRACKERS = ("smc", "fuzzy", "kanayama")
+AVOIDERS = ("fuzzy", "wall-following")
+LOCALIZATIONS = ("ground-truth", "odometry")
+
+
+class ScenarioError(ValueError):
+    """A scenario file or override is malformed; the message is one line naming file and key."""
+
+
+@dataclasses.dataclass(frozen=True)
+class MovingSpec:
+    """Back-and-forth motion of an unexpected obstacle.
+
+    Attributes:
+        path_m: Waypoints (world frame, m) the obstacle's centre travels along, at least two.
+        speed_mps: Travel speed along the path (m/s); it turns back at either end.
+    """
+
+    path_m: tuple[tuple[float, float], ...]
+    speed_mps: float
+
+
+@dataclasses.dataclass(frozen=True)
+class UnexpectedObstacle:
+    """An obstacle in the physics only: the planner never sees it.
+
+    Attributes:
+        shape: Its footprint at the start of the episode (world frame, m).
+        moving: Optional back-and-forth motion; ``None`` for a static obstacle.
+    """
+
+    shape: Box | Circle
+    moving: MovingSpec | None = None
+
+
+@dataclasses.dataclass(frozen=True)
+class PlannerSection:
+    """The ``[planner]`` table: the off-line phase's settings."""
+
+    nodes: int = 9
+    seed: int = 0
+    clearance_m: float = 0.05
+    shortcut: bool = True
+
+
+@dataclasses.dataclass(frozen=True)
+class NavigatorSection:
+    """The ``[navigator]`` table: which on-line controllers run and how fast."""
+
+    tracker: str = "smc"
+    avoider: str = "fuzzy"
+    speed_mps: float = 0.15
+    localization: str = "ground-truth"
+
+
+@dataclasses.dataclass(frozen=True)
+class PhysicsSection:
+    """The ``[physics]`` table: floor friction and episode length."""
+
+    friction: float = 1.0
+    time_limit_s: float = 120.0
+
+
+@dataclasses.dataclass(frozen=True)
+class Scenario:
+    """A navigation problem: arena, known and unexpected obstacles, start, goal and settings.
+
+    Attributes:
+        name: Short identifier (``paper-s1``).
+        description: Free text.
+        arena_size_m: Width and height of the arena (m); outer walls are added around it.
+        known: Obstacles in both the planner's map and the physics.
+        unexpected: Obstacles in the physics only.
+        start_pose: ``(x_m, y_m, heading_rad)`` of the robot's centre at the start.
+        goal_xy_m: Goal position (m).
+        goal_tolerance_m: The goal is reached when the robot's centre is this close (m).
+        planner: Off-line phase settings.
+        navigator: On-line phase settings.
+        physics: Physics settings.
+        source: Where the scenario came from (a path or ``builtin:NAME``), used in messages.
+    """
+
+    name: str
+    description: str
+    arena_size_m: tuple[float, float]
+    known: tuple[Box | Circle, ...]
+    unexpected: tuple[UnexpectedObstacle, ...]
+    start_pose: tuple[float, float, float]
+    goal_xy_m: tuple[float, float]
+    goal_tolerance_m: float = 0.05
+    planner: PlannerSection = PlannerSection()
+    navigator: NavigatorSection = NavigatorSection()
+    physics: PhysicsSection = PhysicsSection()
+    source: str = "<memory>"
+
+    @property
+    def known_map(self) -> WorldMap:
+        """The map the planner sees: arena bounds and the known obstacles only."""
+        return WorldMap(self.arena_size_m[0], self.arena_size_m[1], self.known)
+
+    def replace(self, **changes: Any) -> Scenario:
+        """Returns a copy with top-level fields replaced (sections are dataclasses too)."""
+        return dataclasses.replace(self, **changes)
+
+
+# ----------------------------------------------------------------------------------------------
+# Parsing helpers. Each takes the location string (``file: key``) used in error messages.
+
+
+def _fail(where: str, expected: str, got: Any) -> ScenarioError:
+    return ScenarioError(f"{where}: expected {expected}, got {got!r}")
+
+
+def _number(value: Any, where: str, *, positive: bool = False, nonneg: bool = False) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        raise _fail(where, "a finite number", value)
+    if positive and value <= 0:
+        raise _fail(where, "a number > 0", value)
+    if nonneg and value < 0:
+        raise _fail(where, "a number >= 0", value)
+    return float(value)
+
+
+def _integer(value: Any, where: str, *, minimum: int | None = None) -> int:
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise _fail(where, "an integer", value)
+    if minimum is not None and value < minimum:
+        raise _fail(where, f"an integer >= {minimum}", value)
+    return value
+
+
+def _string(value: Any, where: str, choices: Sequence[str] | None = None) -> str:
+    if not isinstance(value, str):
+        raise _fail(where, "a string", value)
+    if choices is not None and value not in choices:
+        raise _fail(where, "one of " + " | ".join(repr(c) for c in choices), value)
+    return value
+
+
+def _boolean(value: Any, where: str) -> bool:
+    if not isinstance(value, bool):
+        raise _fail(where, "true or false", value)
+    return value
+
+
+def _vector(value: Any, where: str, length: int) -> tuple[float, ...]:
+    if not isinstance(value, list) or len(value) != length:
+        raise _fail(where, f"a list of {length} numbers", value)
+    return tuple(_number(v, f"{where}[{i}]") for i, v in enumerate(value))
+
+
+def _table(value: Any, where: str) -> Mapping[str, Any]:
+    if not isinstance(value, dict):
+        raise _fail(where, "a table", value)
+    return value
+
+
+def _check_keys(table: Mapping[str, Any], where: str, allowed: Sequence[str]) -> None:
+    for key in table:
+        if key not in allowed:
+            raise ScenarioError(
+                f"{where}.{key}: unknown key (expected one of: {', '.join(allowed)})"
+                if where
+                else f"{key}: unknown key (expected one of: {', '.join(allowed)})"
+            )
+
+
+def _shape(entry: Mapping[str, Any], where: str) -> Box | Circle:
+    has_box, has_circle = "box" in entry, "circle" in entry
+    if has_box == has_circle:
+        raise ScenarioError(f"{where}: expected exactly one of 'box' or 'circle'")
+    label = _string(entry.get("name", ""), f"{where}.name")
+    try:
+        if has_box:
+            x0, y0, x1, y1 = _vector(entry["box"], f"{where}.box", 4)
+            return Box(x0, y0, x1, y1, name=label)
+        x, y, r = _vector(entry["circle"], f"{where}.circle", 3)
+        return Circle(x, y, r, name=label)
+    except ValueError as err:
+        if isinstance(err, ScenarioError):
+            raise
+        raise ScenarioError(f"{where}: {err}") from None
+
+
+def _moving(value: Any, where: str, arena: tuple[float, float]) -> MovingSpec:
+    table = _table(value, where)
+    _check_keys(table, where, ("path", "speed"))
+    if "path" not in table or "speed" not in table:
+        raise ScenarioError(f"{where}: expected both 'path' and 'speed'")
+    raw_path = table["path"]
+    if not isinstance(raw_path, list) or len(raw_path) < 2:
+        raise _fail(f"{where}.path", "a list of at least two [x, y] points", raw_path)
+    path = tuple(_vector(p, f"{where}.path[{i}]", 2) for i, p in enumerate(raw_path))
+    for i, (x, y) in enumerate(path):
+        if not (0.0 <= x <= arena[0] and 0.0 <= y <= arena[1]):
+            raise ScenarioError(
+                f"{where}.path[{i}]: point ({x:g}, {y:g}) is outside the arena "
+                f"[0, {arena[0]:g}] x [0, {arena[1]:g}]"
+            )
+    speed = _number(table["speed"], f"{where}.speed", positive=True)
+    return MovingSpec(path_m=path, speed_mps=speed)
+
+
+_TOP_KEYS = (
+    "name",
+    "description",
+    "arena",
+    "known",
+    "unexpected",
+    "start",
+    "goal",
+    "planner",
+    "navigator",
+    "physics",
+)
+
+
+def parse_scenario(data: Mapping[str, Any], source: str = "<memory>") -> Scenario:
+    """Builds a :class:`Scenario` from parsed TOML data, validating every key.
+
+    Args:
+        data: The TOML document as a mapping.
+        source: Used as the file name in error messages.
+
+    Returns:
+        The validated scenario.
+
+    Raises:
+        ScenarioError: Naming ``source``, the offending key and what was expected.
+    """
+    src = source
+    _check_keys(data, src, _TOP_KEYS)
+    for required in ("name", "arena", "start", "goal"):
+        if required not in data:
+            raise ScenarioError(f"{src}: {required}: missing (required)")
+    name = _string(data["name"], f"{src}: name")
+    description = _string(data.get("description", ""), f"{src}: description")
+
+    arena = _table(data["arena"], f"{src}: arena")
+    _check_keys(arena, f"{src}: arena", ("size",))
+    if "size" not in arena:
+        raise ScenarioError(f"{src}: arena.size: missing (expected [width, height] in m)")
+    width, height = _vector(arena["size"], f"{src}: arena.size", 2)
+    if width <= 0 or height <= 0:
+        raise _fail(f"{src}: arena.size", "two positive numbers", arena["size"])
+    size = (width, height)
+
+    def entries(key: str) -> list[Mapping[str, Any]]:
+        raw = data.get(key, [])
+        if not isinstance(raw, list):
+            raise _fail(f"{src}: {key}", "an array of tables ([[" + key + "]])", raw)
+        return [_table(e, f"{src}: {key}[{i}]") for i, e in enumerate(raw)]
+
+    known = []
+    for i, entry in enumerate(entries("known")):
+        where = f"{src}: known[{i}]"
+        _check_keys(entry, where, ("box", "circle", "name"))
+        known.append(_shape(entry, where))
+    unexpected = []
+    for i, entry in enumerate(entries("unexpected")):
+        where = f"{src}: unexpected[{i}]"
+        _check_keys(entry, where, ("box", "circle", "name", "moving"))
+        moving = _moving(entry["moving"], f"{where}.moving", size) if "moving" in entry else None
+        unexpected.append(UnexpectedObstacle(_shape(entry, where), moving))
+
+    start = _table(data["start"], f"{src}: start")
+    _check_keys(start, f"{src}: start", ("pose",))
+    if "pose" not in start:
+        raise ScenarioError(f"{src}: start.pose: missing (expected [x, y, heading])")
+    start_pose = _vector(start["pose"], f"{src}: start.pose", 3)
+
+    goal = _table(data["goal"], f"{src}: goal")
+    _check_keys(goal, f"{src}: goal", ("position", "tolerance"))
+    if "position" not in goal:
+        raise ScenarioError(f"{src}: goal.position: missing (expected [x, y])")
+    goal_xy = _vector(goal["position"], f"{src}: goal.position", 2)
+    tolerance = _number(goal.get("tolerance", 0.05), f"{src}: goal.tolerance", positive=True)
+
+    planner = _planner(data.get("planner", {}), f"{src}: planner")
+    navigator = _navigator(data.get("navigator", {}), f"{src}: navigator")
+    physics = _physics(data.get("physics", {}), f"{src}: physics")
+
+    scenario = Scenario(
+        name=name,
+        description=description,
+        arena_size_m=size,
+        known=tuple(known),
+        unexpected=tuple(unexpected),
+        start_pose=(start_pose[0], start_pose[1], start_pose[2]),
+        goal_xy_m=(goal_xy[0], goal_xy[1]),
+        goal_tolerance_m=tolerance,
+        planner=planner,
+        navigator=navigator,
+        physics=physics,
+        source=src,
+    )
+    check_geometry(scenario)
+    return scenario
+
+
+def _planner(value: Any, where: str) -> PlannerSection:
+    table = _table(value, where)
+    _check_keys(table, where, ("nodes", "seed", "clearance", "shortcut"))
+    default = PlannerSection()
+    return PlannerSection(
+        nodes=_integer(table.get("nodes", default.nodes), f"{where}.nodes", minimum=1),
+        seed=_integer(table.get("seed", default.seed), f"{where}.seed", minimum=0),
+        clearance_m=_number(
+            table.get("clearance", default.clearance_m), f"{where}.clearance", nonneg=True
+        ),
+        shortcut=_boolean(table.get("shortcut", default.shortcut), f"{where}.shortcut"),
+    )
+
+
+def _navigator(value: Any, where: str) -> NavigatorSection:
+    table = _table(value, where)
+    _check_keys(table, where, ("tracker", "avoider", "speed", "localization"))
+    default = NavigatorSection()
+    speed = _number(table.get("speed", default.speed_mps), f"{where}.speed", positive=True)
+    if speed > 0.8:
+        raise _fail(f"{where}.speed", "a reference speed <= 0.8 m/s (the Khepera's top speed)", speed)
+    return NavigatorSection(
+        tracker=_string(table.get("tracker", default.tracker), f"{where}.tracker", TRACKERS),
+        avoider=_string(table.get("avoider", default.avoider), f"{where}.avoider", AVOIDERS),
+        speed_mps=speed,
+        localization=_string(
+            table.get("localization", default.localization),
+            f"{where}.localization",
+            LOCALIZATIONS,
+        ),
+    )
+
+
+def _physics(value: Any, where: str) -> PhysicsSection:
+    table = _table(value, where)
+    _check_keys(table, where, ("friction", "time_limit"))
+    default = PhysicsSection()
+    return PhysicsSection(
+        friction=_number(table.get("friction", default.friction), f"{where}.friction", positive=True),
+        time_limit_s=_number(
+            table.get("time_limit", default.time_limit_s), f"{where}.time_limit", positive=True
+        ),
+    )
+
+
+ROBOT_RADIUS_M = 0.07
+
+
+def check_geometry(scenario: Scenario) -> None:
+    """Checks what can be checked before planning: start and goal free, obstacles in the arena.
+
+    Raises:
+        ScenarioError: A start or goal outside the arena or inside a known or unexpected
+            obstacle (inflated by the robot radius), or an obstacle outside the arena.
+    """
+    src = scenario.source
+    width, height = scenario.arena_size_m
+    for label, group in (("known", scenario.known), ("unexpected", scenario.unexpected)):
+        for i, item in enumerate(group):
+            shape = item if label == "known" else item.shape
+            x0, y0, x1, y1 = _bounds(shape)
+            if x1 <= 0 or y1 <= 0 or x0 >= width or y0 >= height:
+                raise ScenarioError(f"{src}: {label}[{i}]: lies entirely outside the arena")
+    everything = WorldMap(
+        width, height, scenario.known + tuple(u.shape for u in scenario.unexpected)
+    )
+    for label, xy in (("start.pose", scenario.start_pose[:2]), ("goal.position", scenario.goal_xy_m)):
+        x, y = xy
+        if not (0.0 < x < width and 0.0 < y < height):
+            raise ScenarioError(
+                f"{src}: {label}: ({x:g}, {y:g}) is outside the arena [0, {width:g}] x [0, {height:g}]"
+            )
+        blocking = everything.first_blocking(xy, ROBOT_RADIUS_M)
+        if blocking is not None:
+            what = "the arena wall" if blocking == "arena" else _describe(scenario, blocking)
+            raise ScenarioError(
+                f"{src}: {label}: ({x:g}, {y:g}) is within the robot radius "
+                f"({ROBOT_RADIUS_M} m) of {what}"
+            )
+
+
+def _bounds(shape: Box | Circle) -> tuple[float, float, float, float]:
+    if isinstance(shape, Box):
+        return shape.x_min_m, shape.y_min_m, shape.x_max_m, shape.y_max_m
+    r = shape.radius_m
+    return shape.x_m - r, shape.y_m - r, shape.x_m + r, shape.y_m + r
+
+
+def _describe(scenario: Scenario, shape: Box | Circle) -> str:
+    for i, known in enumerate(scenario.known):
+        if known is shape:
+            return f"known[{i}] {_shape_text(shape)}"
+    for i, item in enumerate(scenario.unexpected):
+        if item.shape is shape:
+            return f"unexpected[{i}] {_shape_text(shape)}"
+    return _shape_text(shape)
+
+
+def _shape_text(shape: Box | Circle) -> str:
+    label = f" '{shape.name}'" if shape.name else ""
+    if isinstance(shape, Box):
+        return (
+            f"box{label} [{shape.x_min_m:g}, {shape.y_min_m:g}, "
+            f"{shape.x_max_m:g}, {shape.y_max_m:g}]"
+        )
+    return f"circle{label} [{shape.x_m:g}, {shape.y_m:g}, {shape.radius_m:g}]"
+
+
+# ----------------------------------------------------------------------------------------------
+# Loading and overrides.
+
+
+def builtin_names() -> list[str]:
+    """Names of the scenarios that ship with the package, sorted."""
+    folder = resources.files("khepera_mj") / "scenarios"
+    return sorted(p.name[: -len(".toml")] for p in folder.iterdir() if p.name.endswith(".toml"))
+
+
+def load_scenario(name_or_path: str | Path) -> Scenario:
+    """Loads a built-in scenario by name or a user's TOML file by path.
+
+    Args:
+        name_or_path: ``paper-s1`` (see :func:`builtin_names`) or a path to a ``.toml`` file.
+
+    Raises:
+        ScenarioError: An unknown name, an unreadable file, invalid TOML or an invalid key.
+    """
+    text_source = str(name_or_path)
+    path = Path(name_or_path)
+    if path.suffix == ".toml" or path.exists() or "/" in text_source:
+        if not path.is_file():
+            raise ScenarioError(f"{text_source}: no such scenario file")
+        try:
+            text = path.read_text(encoding="utf-8")
+        except OSError as err:
+            raise ScenarioError(f"{text_source}: cannot read ({err.strerror})") from None
+        source = text_source
+    else:
+        resource = resources.files("khepera_mj") / "scenarios" / f"{text_source}.toml"
+        if not resource.is_file():
+            raise ScenarioError(
+                f"{text_source}: not a built-in scenario (built-ins: {', '.join(builtin_names())}) "
+                "and not a file"
+            )
+        text = resource.read_text(encoding="utf-8")
+        source = f"builtin:{text_source}"
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise ScenarioError(f"{source}: invalid TOML ({err})") from None
+    return parse_scenario(data, source)
+
+
+_OVERRIDE_SECTIONS = {
+    "planner": {"nodes": "nodes", "seed": "seed", "clearance": "clearance_m", "shortcut": "shortcut"},
+    "navigator": {
+        "tracker": "tracker",
+        "avoider": "avoider",
+        "speed": "speed_mps",
+        "localization": "localization",
+    },
+    "physics": {"friction": "friction", "time_limit": "time_limit_s"},
+    "goal": {"tolerance": "goal_tolerance_m"},
+}
+
+
+def parse_override(text: str) -> tuple[str, Any]:
+    """Parses ``section.key=value`` (the value in TOML syntax; bare words are strings).
+
+    Raises:
+        ScenarioError: When the text has no ``=`` or names an unknown key.
+    """
+    if "=" not in text:
+        raise ScenarioError(f"--set {text}: expected section.key=value")
+    key, raw = (part.strip() for part in text.split("=", 1))
+    section, _, field = key.partition(".")
+    if section not in _OVERRIDE_SECTIONS or field not in _OVERRIDE_SECTIONS[section]:
+        allowed = ", ".join(f"{s}.{k}" for s, keys in _OVERRIDE_SECTIONS.items() for k in keys)
+        raise ScenarioError(f"--set {key}: unknown key (expected one of: {allowed})")
+    try:
+        value = tomllib.loads(f"v = {raw}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = raw
+    return key, value
+
+
+def apply_overrides(scenario: Scenario, overrides: Mapping[str, Any]) -> Scenario:
+    """Returns the scenario with ``section.key`` values replaced and revalidated.
+
+    Args:
+        scenario: The scenario to change.
+        overrides: ``{"navigator.speed": 0.2, "physics.friction": 0.5}``, in file-key names.
+
+    Raises:
+        ScenarioError: For an unknown key or a value the file format would reject.
+    """
+    data = to_toml_data(scenario)
+    for key, value in overrides.items():
+        section, _, field = key.partition(".")
+        if section not in _OVERRIDE_SECTIONS or field not in _OVERRIDE_SECTIONS[section]:
+            raise ScenarioError(f"--set {key}: unknown key")
+        data.setdefault(section, {})[field] = value
+    return parse_scenario(data, f"{scenario.source} (with --set)")
+
+
+def to_toml_data(scenario: Scenario) -> dict[str, Any]:
+    """The scenario as plain TOML-shaped data (the inverse of :func:`parse_scenario`)."""
+
+    def shape_entry(shape: Box | Circle) -> dict[str, Any]:
+        entry: dict[str, Any]
+        if isinstance(shape, Box):
+            entry = {"box": [shape.x_min_m, shape.y_min_m, shape.x_max_m, shape.y_max_m]}
+        else:
+            entry = {"circle": [shape.x_m, shape.y_m, shape.radius_m]}
+        if shape.name:
+            entry["name"] = shape.name
+        return entry
+
+    unexpected = []
+    for item in scenario.unexpected:
+        entry = shape_entry(item.shape)
+        if item.moving is not None:
+            entry["moving"] = {
+                "path": [list(p) for p in item.moving.path_m],
+                "speed": item.moving.speed_mps,
+            }
+        unexpected.append(entry)
+    return {
+        "name": scenario.name,
+        "description": scenario.description,
+        "arena": {"size": list(scenario.arena_size_m)},
+        "known": [shape_entry(s) for s in scenario.known],
+        "unexpected": unexpected,
+        "start": {"pose": list(scenario.start_pose)},
+        "goal": {"position": list(scenario.goal_xy_m), "tolerance": scenario.goal_tolerance_m},
+        "planner": {
+            "nodes": scenario.planner.nodes,
+            "seed": scenario.planner.seed,
+            "clearance": scenario.planner.clearance_m,
+            "shortcut": scenario.planner.shortcut,
+        },
+        "navigator": {
+            "tracker": scenario.navigator.tracker,
+            "avoider": scenario.navigator.avoider,
+            "speed": scenario.navigator.speed_mps,
+            "localization": scenario.navigator.localization,
+        },
+        "physics": {
+            "friction": scenario.physics.friction,
+            "time_limit": scenario.physics.time_limit_s,
+        },
+    }

@@ -1,0 +1,369 @@
+"""The navigation task: a dm_control composer Task that owns one episode of a scenario.
+
+It places the Khepera IV at the scenario's start pose, plans the reference from the *known* map
+only (the off-line phase) in :meth:`NavigationTask.initialize_episode`, runs the on-line phase's
+navigator each control period, moves the mocap obstacles each physics step, and exposes
+observables, a reward and termination.
+
+The action is a residual on the navigator's wheel speeds (m/s) when ``autopilot`` is on (send
+zeros to watch the paper's method), or the raw wheel speeds (m/s) for a user's own policy when it
+is off; the reference and the tracking error are observed either way.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+from dm_control import composer
+from dm_control.composer.observation import observable
+from dm_env import specs
+
+from controllers.avoider import FuzzyAvoider
+from controllers.fuzzy_tracker import FuzzyTracker
+from controllers.kanayama import KanayamaTracker
+from controllers.kinematics import posture_error, saturate_wheel_speeds
+from controllers.smc import SlidingModeTracker
+from controllers.types import WheelSpeeds
+from controllers.wall_follower import FuzzyWallFollower
+from khepera_mj.arena import PHYSICS_TIMESTEP_S, MazeArena
+from khepera_mj.localization import Odometry, OdometryParams
+from khepera_mj.navigator import DecisionParams, Mode, Navigator, SensorLayout
+from khepera_mj.robot import KheperaIV
+from khepera_mj.scenario import Scenario
+from planners.roadmap import Plan, PlannerParams, plan
+from planners.trajectory import ReferenceTrajectory
+from planners.world import WorldMap
+
+CONTROL_TIMESTEP_S = 0.02
+MAX_WHEEL_SPEED_MPS = 0.8
+REFERENCE_ACCEL_MPS2 = 0.3
+REFERENCE_YAW_RATE_RADPS = 1.5
+
+
+def make_tracker(name: str):
+    """A tracker by its scenario name (``smc``, ``fuzzy`` or ``kanayama``) with default gains."""
+    if name == "smc":
+        return SlidingModeTracker()
+    if name == "fuzzy":
+        return FuzzyTracker()
+    if name == "kanayama":
+        return KanayamaTracker()
+    raise ValueError(f"tracker: expected one of 'smc', 'fuzzy', 'kanayama', got {name!r}")
+
+
+def make_avoider(name: str):
+    """An avoider by its scenario name (``fuzzy`` or ``wall-following``) with default settings."""
+    if name == "fuzzy":
+        return FuzzyAvoider()
+    if name == "wall-following":
+        return FuzzyWallFollower()
+    raise ValueError(f"avoider: expected one of 'fuzzy', 'wall-following', got {name!r}")
+
+
+def plan_reference(scenario: Scenario) -> tuple[Plan, ReferenceTrajectory]:
+    """The off-line phase for a scenario: plan on the known map, then time-parametrise."""
+    params = PlannerParams(
+        node_count=scenario.planner.nodes,
+        clearance_m=scenario.planner.clearance_m,
+        shortcut=scenario.planner.shortcut,
+    )
+    rng = np.random.default_rng(scenario.planner.seed)
+    result = plan(scenario.known_map, scenario.start_pose[:2], scenario.goal_xy_m, params, rng)
+    trajectory = ReferenceTrajectory.from_control_points(
+        result.control_points,
+        speed_mps=scenario.navigator.speed_mps,
+        max_accel_mps2=REFERENCE_ACCEL_MPS2,
+        max_yaw_rate_radps=REFERENCE_YAW_RATE_RADPS,
+    )
+    return result, trajectory
+
+
+@dataclasses.dataclass
+class StepRecord:
+    """One control period of an episode, as recorded by the task (SI units, world frame)."""
+
+    time_s: float
+    pose: np.ndarray
+    pose_estimate: np.ndarray
+    reference: np.ndarray  # x_r, y_r, a_r, v_r, w_r, s_r
+    error: np.ndarray  # x_e, y_e, a_e (eq. 6)
+    mode: int
+    wheel_command_mps: np.ndarray
+    wheel_speed_mps: np.ndarray
+    slip: np.ndarray
+    clearance_m: float
+    contacts: int
+
+
+class NavigationTask(composer.Task):
+    """One scenario as a composer task.
+
+    Args:
+        scenario: What to navigate.
+        tracker: Tracker name; defaults to the scenario's ``navigator.tracker``.
+        avoider: Avoider name; defaults to the scenario's ``navigator.avoider``.
+        autopilot: Run the navigator (the action is a residual on its wheel speeds) or not (the
+            action is the raw wheel speeds).
+        control_timestep_s: Control period (s).
+        physics_timestep_s: Physics step (s).
+        contact_penalty: Reward subtracted per new contact event.
+        quality_rendering: Shadows and reflections in the arena (slower to render).
+        decision: Decision-module settings for the navigator.
+    """
+
+    def __init__(
+        self,
+        scenario: Scenario,
+        tracker: str | None = None,
+        avoider: str | None = None,
+        autopilot: bool = True,
+        control_timestep_s: float = CONTROL_TIMESTEP_S,
+        physics_timestep_s: float = PHYSICS_TIMESTEP_S,
+        contact_penalty: float = 1.0,
+        quality_rendering: bool = False,
+        decision: DecisionParams | None = None,
+    ) -> None:
+        if control_timestep_s <= 0 or physics_timestep_s <= 0:
+            raise ValueError("control_timestep_s and physics_timestep_s: expected > 0")
+        self.scenario = scenario
+        self.tracker_name = tracker or scenario.navigator.tracker
+        self.avoider_name = avoider or scenario.navigator.avoider
+        self.autopilot = autopilot
+        self.contact_penalty = float(contact_penalty)
+        self._decision = decision or DecisionParams()
+        self._arena = MazeArena(scenario, quality=quality_rendering)
+        self._robot = KheperaIV()
+        self._arena.add_free_entity(self._robot)
+        self._tracker = make_tracker(self.tracker_name)
+        self._avoider = make_avoider(self.avoider_name)
+        self.set_timesteps(control_timestep=control_timestep_s, physics_timestep=physics_timestep_s)
+        self._plan_cache: tuple[Plan, ReferenceTrajectory] | None = None
+        self._obstacle_map = WorldMap(
+            scenario.arena_size_m[0],
+            scenario.arena_size_m[1],
+            scenario.known + tuple(u.shape for u in scenario.unexpected if u.moving is None),
+        )
+        self._moving_radius = [
+            _footprint_radius(u.shape) for u in scenario.unexpected if u.moving is not None
+        ]
+        self.records: list[StepRecord] = []
+        self.navigator: Navigator | None = None
+        self._add_observables()
+
+    # ------------------------------------------------------------------------------------------
+    # Composer plumbing.
+
+    @property
+    def root_entity(self) -> MazeArena:
+        return self._arena
+
+    @property
+    def robot(self) -> KheperaIV:
+        """The robot entity."""
+        return self._robot
+
+    @property
+    def arena(self) -> MazeArena:
+        """The arena entity."""
+        return self._arena
+
+    @property
+    def plan(self) -> Plan:
+        """The off-line plan (computed on first use, then cached: it depends on the known map)."""
+        return self._planned()[0]
+
+    @property
+    def trajectory(self) -> ReferenceTrajectory:
+        """The time-parametrised reference."""
+        return self._planned()[1]
+
+    def _planned(self) -> tuple[Plan, ReferenceTrajectory]:
+        if self._plan_cache is None:
+            self._plan_cache = plan_reference(self.scenario)
+        return self._plan_cache
+
+    def action_spec(self, physics) -> specs.BoundedArray:
+        name = "wheel_speed_residual" if self.autopilot else "wheel_speed"
+        return specs.BoundedArray(
+            shape=(2,),
+            dtype=np.float64,
+            minimum=-MAX_WHEEL_SPEED_MPS,
+            maximum=MAX_WHEEL_SPEED_MPS,
+            name=f"{name}_left_right_mps",
+        )
+
+    def _add_observables(self) -> None:
+        def pose(physics):
+            return self._robot.get_pose(physics)
+
+        def reference(physics):
+            return self._last_reference.copy()
+
+        def error(physics):
+            return self._last_error.copy()
+
+        def mode(physics):
+            return np.array([float(self._mode)])
+
+        self._task_observables = {
+            "pose": observable.Generic(pose),
+            "reference_posture": observable.Generic(reference),
+            "tracking_error": observable.Generic(error),
+            "navigator_mode": observable.Generic(mode),
+        }
+        for obs in self._task_observables.values():
+            obs.enabled = True
+        for name in ("wheel_speeds", "ir_ranges", "ultrasonic_ranges"):
+            obs = getattr(self._robot.observables, name, None)
+            if obs is not None:
+                obs.enabled = True
+        self._last_reference = np.zeros(6)
+        self._last_error = np.zeros(3)
+        self._mode = Mode.TRACKING
+
+    @property
+    def task_observables(self):
+        return self._task_observables
+
+    # ------------------------------------------------------------------------------------------
+    # Episode.
+
+    def initialize_episode(self, physics, random_state: np.random.RandomState) -> None:
+        x, y, heading = self.scenario.start_pose
+        self._robot.set_pose(physics, x, y, heading)
+        self._arena.update_moving(physics, 0.0)
+        _, trajectory = self._planned()
+        self.navigator = Navigator(
+            trajectory,
+            self.scenario.known_map,
+            self._tracker,
+            self._avoider,
+            self.scenario.goal_xy_m,
+            self.scenario.goal_tolerance_m,
+            layout=SensorLayout(),
+            params=self._decision,
+        )
+        angles, _ = self._robot.read_encoders(physics)
+        self._odometry = Odometry(OdometryParams())
+        self._odometry.reset(self.scenario.start_pose, angles)
+        self._reference_time_s = 0.0
+        self._contact_pairs: set[tuple[int, int]] = set()
+        self.contact_events = 0
+        self._new_contacts = 0
+        self._progress_s = 0.0
+        self._last_progress_s = 0.0
+        self._mode = Mode.TRACKING
+        self._command = WheelSpeeds(0.0, 0.0)
+        self.records = []
+        self._robot_geom_ids = None
+
+    def _pose_estimate(self, physics) -> np.ndarray:
+        if self.scenario.navigator.localization == "odometry":
+            return self._odometry.pose.copy()
+        return self._robot.get_pose(physics)
+
+    def before_step(self, physics, action, random_state) -> None:
+        action = np.asarray(action, dtype=float)
+        if action.shape != (2,) or not np.all(np.isfinite(action)):
+            raise ValueError(f"action: expected 2 finite wheel speeds (m/s), got {action!r}")
+        pose = self._pose_estimate(physics)
+        dt = self.control_timestep
+        time_s = float(physics.data.time)
+        if self.autopilot:
+            ranges = np.concatenate(
+                (self._robot.read_ir(physics), self._robot.read_ultrasonic(physics))
+            )
+            decided = self.navigator.step(pose, ranges, time_s, dt)
+            wheels = np.asarray(decided.wheels) + action
+            self._mode = decided.mode
+            ref = decided.reference
+            self._last_error = np.asarray(decided.error)
+        else:
+            ref = self.navigator.trajectory.sample(self._reference_time_s)
+            self._reference_time_s += dt
+            wheels = action
+            self._mode = Mode.TRACKING
+            self._last_error = np.asarray(posture_error(pose, ref))
+        self._last_reference = np.array(
+            [ref.x_m, ref.y_m, ref.heading_rad, ref.v_mps, ref.w_radps, ref.s_m]
+        )
+        self._progress_s = ref.s_m
+        self._command = saturate_wheel_speeds(
+            WheelSpeeds(float(wheels[0]), float(wheels[1])), MAX_WHEEL_SPEED_MPS
+        )
+        self._robot.set_wheel_speeds(physics, *self._command)
+
+    def before_substep(self, physics, action, random_state) -> None:
+        if self._arena.moving_bodies:
+            self._arena.update_moving(physics, float(physics.data.time))
+
+    def after_step(self, physics, random_state) -> None:
+        angles, speeds = self._robot.read_encoders(physics)
+        self._odometry.update(angles)
+        self._new_contacts = self._update_contacts(physics)
+        pose = self._robot.get_pose(physics)
+        self.records.append(
+            StepRecord(
+                time_s=float(physics.data.time),
+                pose=pose,
+                pose_estimate=self._pose_estimate(physics),
+                reference=self._last_reference.copy(),
+                error=self._last_error.copy(),
+                mode=int(self._mode),
+                wheel_command_mps=np.asarray(self._command, dtype=float),
+                wheel_speed_mps=np.asarray(speeds) * self._robot.wheel_radius_m,
+                slip=np.asarray(self._robot.wheel_slip(physics), dtype=float),
+                clearance_m=self._clearance(physics, pose),
+                contacts=self.contact_events,
+            )
+        )
+
+    def _update_contacts(self, physics) -> int:
+        """Counts contact pairs (robot geom, non-floor geom) that were not touching before."""
+        if self._robot_geom_ids is None:
+            self._robot_geom_ids = np.array(
+                [physics.bind(g).element_id for g in self._robot.mjcf_model.find_all("geom")]
+            )
+            self._floor_id = physics.bind(self._arena.floor).element_id
+        ncon = physics.data.ncon
+        g1 = physics.data.contact.geom1[:ncon]
+        g2 = physics.data.contact.geom2[:ncon]
+        robot1 = np.isin(g1, self._robot_geom_ids)
+        robot2 = np.isin(g2, self._robot_geom_ids)
+        other = np.where(robot1, g2, g1)
+        mask = (robot1 ^ robot2) & (other != self._floor_id)
+        pairs = {(int(a), int(b)) for a, b in zip(g1[mask], g2[mask], strict=True)}
+        new = len(pairs - self._contact_pairs)
+        self._contact_pairs = pairs
+        self.contact_events += new
+        return new
+
+    def _clearance(self, physics, pose: np.ndarray) -> float:
+        """Distance (m) from the robot's body to the nearest obstacle or wall surface."""
+        xy = pose[None, :2]
+        clearance = float(self._obstacle_map.clearance(xy)[0])
+        for (body, _, _), radius in zip(self._arena.moving_bodies, self._moving_radius, strict=True):
+            centre = physics.bind(body).mocap_pos[:2]
+            clearance = min(clearance, float(np.hypot(*(pose[:2] - centre))) - radius)
+        return clearance - self._robot.body_radius_m
+
+    def get_reward(self, physics) -> float:
+        progress = self._progress_s - self._last_progress_s
+        self._last_progress_s = self._progress_s
+        return float(progress - self.contact_penalty * self._new_contacts)
+
+    def should_terminate_episode(self, physics) -> bool:
+        pose = self._robot.get_pose(physics)
+        return bool(np.hypot(*(pose[:2] - self.scenario.goal_xy_m)) < self.scenario.goal_tolerance_m)
+
+    def get_discount(self, physics) -> float:
+        return 0.0 if self.should_terminate_episode(physics) else 1.0
+
+
+def _footprint_radius(shape) -> float:
+    """Radius (m) of the circle that bounds a shape's footprint around its centre."""
+    if hasattr(shape, "radius_m"):
+        return float(shape.radius_m)
+    return 0.5 * math.hypot(shape.x_max_m - shape.x_min_m, shape.y_max_m - shape.y_min_m)
