@@ -1,0 +1,411 @@
+"""The Khepera IV as a dm_control composer robot, built from `models/khepera_iv.xml`.
+
+Frames: world x right, y up, z up (MuJoCo), metres, seconds, radians; heading measured from +x
+counter-clockwise. Robot frame: x forward, y left; the robot's `base` frame sits on the floor
+under the centre of the body. Wheel speeds are the paper's eq. (18) outputs V_L, V_R (m/s).
+
+Readings are noise-free; a task adds noise if it wants some.
+
+Sensor conventions (the real sensors' limits, see models/README.md):
+
+* IR (8, `ir_0` straight ahead, then counter-clockwise every 45 deg): distance in metres from
+  the rim along the ray; `inf` ("no echo") beyond `ir_max_range_m` (0.25 m) or on a miss.
+* Ultrasonic (5, `us_0`..`us_4` at -90, -45, 0, 45, 90 deg): distance in metres from the rim;
+  `inf` beyond `us_max_range_m` (2.0 m) or on a miss; an object nearer than `us_min_range_m`
+  (0.25 m) reads `US_OBJECT_NEAR_M` = 0.0, as K-Team's libkhepera reports it
+  (`KH4_US_OBJECT_NEAR` = 0 cm; `KH4_US_NO_OBJECT_IN_RANGE` = 1000 maps to `inf`).
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+
+import mujoco
+import numpy as np
+from dm_control import composer, mjcf
+from dm_control.composer.observation import observable
+
+from khepera_mj.assets import robot_xml_path
+
+WHEEL_RADIUS_M = 0.021
+WHEEL_BASE_M = 0.1054
+BODY_RADIUS_M = 0.070
+WHEEL_HALF_WIDTH_M = 0.0015
+# 1.0 m/s open loop with the 0.021 m wheel (Webots' maxVelocity 47.61 rad/s).
+MAX_WHEEL_SPEED_RADPS = 1.0 / WHEEL_RADIUS_M
+# Tuned so a full-speed step accelerates the robot at about 2.74 m/s^2 (Webots' motor
+# acceleration 130.45 rad/s^2 times 0.021 m) on the nominal floor; see models/README.md.
+MAX_WHEEL_TORQUE_NM = 0.0171
+# The acceleration that torque limit was tuned to (m/s^2): Webots' 130.45 rad/s^2 x 0.021 m.
+MODELLED_ACCELERATION_MPS2 = 130.45 * WHEEL_RADIUS_M
+IR_MAX_RANGE_M = 0.25
+US_MIN_RANGE_M = 0.25
+US_MAX_RANGE_M = 2.0
+US_OBJECT_NEAR_M = 0.0
+ENCODER_TICKS_PER_REV = 19456
+IR_ANGLES_RAD = tuple(math.radians(45.0 * i) for i in range(8))
+US_ANGLES_RAD = tuple(math.radians(a) for a in (-90.0, -45.0, 0.0, 45.0, 90.0))
+
+_SIDES = ("left", "right")
+# Below this rolling speed (m/s) the slip ratio is undefined and reads nan.
+_SLIP_MIN_ROLLING_MPS = 1e-6
+
+
+def _check_range(name: str, value: float, low: float, high: float) -> float:
+    value = float(value)
+    if not (math.isfinite(value) and low <= value <= high):
+        raise ValueError(f"{name}: expected a number in [{low}, {high}], got {value!r}")
+    return value
+
+
+def _check_positive(name: str, value: float) -> float:
+    value = float(value)
+    if not (math.isfinite(value) and value > 0.0):
+        raise ValueError(f"{name}: expected a finite number > 0, got {value!r}")
+    return value
+
+
+class KheperaIVObservables(composer.Observables):
+    """Observables of :class:`KheperaIV` (all disabled until a task enables them)."""
+
+    @composer.observable
+    def ir_ranges(self):
+        """IR distances from the rim (m), shape (8,), `inf` for no echo."""
+        return observable.Generic(self._entity.read_ir)
+
+    @composer.observable
+    def ultrasonic_ranges(self):
+        """Ultrasonic distances from the rim (m), shape (5,); see the module docstring."""
+        return observable.Generic(self._entity.read_ultrasonic)
+
+    @composer.observable
+    def wheel_angles(self):
+        """Wheel encoder angles (rad), (left, right)."""
+        return observable.MJCFFeature("sensordata", self._entity.encoder_pos_sensors)
+
+    @composer.observable
+    def wheel_speeds(self):
+        """Wheel encoder speeds (rad/s), (left, right)."""
+        return observable.MJCFFeature("sensordata", self._entity.encoder_vel_sensors)
+
+    @composer.observable
+    def pose(self):
+        """Planar pose (x m, y m, heading rad) in the world frame."""
+        return observable.Generic(self._entity.get_pose)
+
+    @property
+    def proprioception(self):
+        return [self.wheel_angles, self.wheel_speeds]
+
+    @property
+    def kinematic_sensors(self):
+        return [self.pose]
+
+
+class KheperaIV(composer.Robot):
+    """K-Team Khepera IV: differential drive, 8 IR and 5 ultrasonic rangefinders, encoders.
+
+    `get_pose` and `get_velocity` are planar here ((x, y, heading) and (forward speed, yaw
+    rate)), unlike `composer.Entity`'s 3-D versions; those stay available as `get_pose_3d`
+    and `composer.Entity.get_velocity(robot, physics)`, and `set_pose` / `shift_pose` accept
+    composer's forms too.
+
+    Attach it with `arena.add_free_entity(robot)` (or `arena.attach(robot)` followed by
+    `frame.add("freejoint")`). The file's own `root` free joint is removed in `_build`,
+    because dm_control allows a free joint only on a child of the world body.
+
+    Construction arguments (passed to `_build`):
+        name: Model name, also the prefix of every element once attached.
+        wheel_radius_m: Wheel radius (m), 0.005 to 0.029 (the wheel must fit in the 0.058 m
+            high shell). Moves the hinges to z = radius, so the base stays on the floor.
+        wheel_base_m: Distance between the wheel contact points (m), 0.02 to 0.137 (the wheels
+            must stay inside the 0.070 m body radius).
+        max_wheel_speed_radps: Motor top speed (rad/s), the actuators' control range.
+        max_wheel_torque_nm: Motor torque limit (N m), the actuators' force range.
+        ir_max_range_m: IR readings beyond this (m) are "no echo".
+        us_min_range_m: Ultrasonic readings below this (m) read `US_OBJECT_NEAR_M`.
+        us_max_range_m: Ultrasonic readings beyond this (m) are "no echo".
+
+    Raises:
+        ValueError: naming the construction parameter that is out of range.
+    """
+
+    def _build(
+        self,
+        name: str = "khepera_iv",
+        wheel_radius_m: float = WHEEL_RADIUS_M,
+        wheel_base_m: float = WHEEL_BASE_M,
+        max_wheel_speed_radps: float = MAX_WHEEL_SPEED_RADPS,
+        max_wheel_torque_nm: float = MAX_WHEEL_TORQUE_NM,
+        ir_max_range_m: float = IR_MAX_RANGE_M,
+        us_min_range_m: float = US_MIN_RANGE_M,
+        us_max_range_m: float = US_MAX_RANGE_M,
+    ) -> None:
+        if not isinstance(name, str) or not name or "/" in name:
+            raise ValueError(f"name: expected a non-empty string without '/', got {name!r}")
+        self.wheel_radius_m = _check_range("wheel_radius_m", wheel_radius_m, 0.005, 0.029)
+        self.wheel_base_m = _check_range("wheel_base_m", wheel_base_m, 0.02, 0.137)
+        self.max_wheel_speed_radps = _check_positive("max_wheel_speed_radps", max_wheel_speed_radps)
+        self.max_wheel_torque_nm = _check_positive("max_wheel_torque_nm", max_wheel_torque_nm)
+        self.ir_max_range_m = _check_positive("ir_max_range_m", ir_max_range_m)
+        self.us_min_range_m = _check_positive("us_min_range_m", us_min_range_m)
+        self.us_max_range_m = _check_positive("us_max_range_m", us_max_range_m)
+        if self.us_max_range_m <= self.us_min_range_m:
+            raise ValueError(
+                f"us_max_range_m: expected > us_min_range_m ({self.us_min_range_m}), "
+                f"got {self.us_max_range_m!r}"
+            )
+        self.body_radius_m = BODY_RADIUS_M
+
+        self._mjcf_root = mjcf.from_path(str(robot_xml_path()))
+        self._mjcf_root.model = name
+        self._mjcf_root.find("joint", "root").remove()
+
+        r, half_track = self.wheel_radius_m, self.wheel_base_m / 2.0
+        for side, sign in zip(_SIDES, (1.0, -1.0), strict=True):
+            self._mjcf_root.find("body", f"{side}_wheel").pos = [0.0, sign * half_track, r]
+            self._mjcf_root.find("geom", f"{side}_wheel_collision").size = [
+                r,
+                r,
+                WHEEL_HALF_WIDTH_M,
+            ]
+            self._mjcf_root.find("geom", f"{side}_wheel_visual").size = [r, WHEEL_HALF_WIDTH_M]
+        for actuator in self.actuators:
+            actuator.ctrlrange = [-self.max_wheel_speed_radps, self.max_wheel_speed_radps]
+            actuator.forcerange = [-self.max_wheel_torque_nm, self.max_wheel_torque_nm]
+
+    def _build_observables(self) -> KheperaIVObservables:
+        return KheperaIVObservables(self)
+
+    @property
+    def mjcf_model(self):
+        return self._mjcf_root
+
+    @property
+    def max_wheel_speed_mps(self) -> float:
+        """Top linear wheel speed (m/s): motor top speed times wheel radius."""
+        return self.max_wheel_speed_radps * self.wheel_radius_m
+
+    # -- Cached element handles (read them through `physics.bind`). ----------------------------
+
+    def _find(self, namespace: str, names) -> list:
+        return [self._mjcf_root.find(namespace, n) for n in names]
+
+    @functools.cached_property
+    def actuators(self) -> list:
+        """Velocity actuators (left, right); control in rad/s."""
+        return self._find("actuator", (f"{s}_wheel_motor" for s in _SIDES))
+
+    @functools.cached_property
+    def root_body(self):
+        """The `base` body (frame on the floor under the body's centre)."""
+        return self._mjcf_root.find("body", "base")
+
+    @functools.cached_property
+    def wheel_joints(self) -> list:
+        """Wheel hinges (left, right); positive rotation drives the robot forward."""
+        return self._find("joint", (f"{s}_wheel_joint" for s in _SIDES))
+
+    @functools.cached_property
+    def left_wheel_joint(self):
+        return self.wheel_joints[0]
+
+    @functools.cached_property
+    def right_wheel_joint(self):
+        return self.wheel_joints[1]
+
+    @functools.cached_property
+    def wheel_bodies(self) -> list:
+        return self._find("body", (f"{s}_wheel" for s in _SIDES))
+
+    @functools.cached_property
+    def ir_sensors(self) -> list:
+        """Rangefinders `ir_0`..`ir_7`."""
+        return self._find("sensor", (f"ir_{i}" for i in range(8)))
+
+    @functools.cached_property
+    def us_sensors(self) -> list:
+        """Rangefinders `us_0`..`us_4`."""
+        return self._find("sensor", (f"us_{i}" for i in range(5)))
+
+    @functools.cached_property
+    def encoder_pos_sensors(self) -> list:
+        """Joint-position sensors of the wheels (left, right), rad."""
+        return self._find("sensor", (f"{s}_wheel_encoder" for s in _SIDES))
+
+    @functools.cached_property
+    def encoder_vel_sensors(self) -> list:
+        """Joint-velocity sensors of the wheels (left, right), rad/s."""
+        return self._find("sensor", (f"{s}_wheel_encoder_vel" for s in _SIDES))
+
+    @functools.cached_property
+    def wheel_geoms(self) -> list:
+        """Collision geoms of the wheels (left, right)."""
+        return self._find("geom", (f"{s}_wheel_collision" for s in _SIDES))
+
+    @functools.cached_property
+    def body_geoms(self) -> list:
+        """Collision geoms fixed to the base: the shell and the two casters."""
+        return self._find("geom", ("shell_collision", "front_caster", "rear_caster"))
+
+    @functools.cached_property
+    def collision_geoms(self) -> list:
+        """Every collision geom of the robot: `body_geoms` then `wheel_geoms`."""
+        return self.body_geoms + self.wheel_geoms
+
+    @functools.cached_property
+    def _velocity_sensors(self) -> tuple:
+        return (
+            self._mjcf_root.find("sensor", "base_linvel"),
+            self._mjcf_root.find("sensor", "base_angvel"),
+        )
+
+    # -- Commands. ------------------------------------------------------------------------------
+
+    def set_wheel_speeds(self, physics, v_left_mps: float, v_right_mps: float) -> None:
+        """Sets the wheel speed commands (eq. 18's V_L, V_R) in m/s.
+
+        Converts to rad/s with the wheel radius and clips to the motor's top speed.
+
+        Raises:
+            ValueError: If a speed is not finite.
+        """
+        speeds = np.array([v_left_mps, v_right_mps], dtype=float)
+        if not np.all(np.isfinite(speeds)):
+            raise ValueError(f"v_left_mps, v_right_mps: expected finite, got {speeds!r}")
+        limit = self.max_wheel_speed_radps
+        physics.bind(self.actuators).ctrl = np.clip(speeds / self.wheel_radius_m, -limit, limit)
+
+    # -- Pose. ----------------------------------------------------------------------------------
+
+    def set_pose(
+        self,
+        physics,
+        x_m=None,
+        y_m=None,
+        heading_rad=None,
+        *,
+        position=None,
+        quaternion=None,
+    ) -> None:
+        """Places the robot at rest at (x_m, y_m) with heading `heading_rad` (world frame).
+
+        Writes the attachment frame's free joint through `physics.bind` (base on the floor,
+        z = 0, level), zeroes its velocity and the wheels' velocities, then runs
+        `physics.forward()` so poses and sensor readings match the new state.
+
+        dm_control's own form, `set_pose(physics, position, quaternion)` (positional arrays, or
+        the `position=` / `quaternion=` keywords), is passed to `composer.Entity.set_pose`
+        unchanged, so composer's `shift_pose` and initializers keep working.
+
+        Raises:
+            RuntimeError: If the robot is not attached with a free joint.
+            ValueError: If x_m, y_m or heading_rad is missing or not finite.
+        """
+        if np.ndim(x_m) > 0:  # composer's positional form: (physics, position, quaternion)
+            position, quaternion = x_m, y_m
+        if position is not None or quaternion is not None:
+            super().set_pose(physics, position=position, quaternion=quaternion)
+            return
+        values = np.array(
+            [np.nan if v is None else v for v in (x_m, y_m, heading_rad)], dtype=float
+        )
+        if not np.all(np.isfinite(values)):
+            raise ValueError(f"x_m, y_m, heading_rad: expected finite numbers, got {values!r}")
+        joint = mjcf.get_frame_freejoint(self._mjcf_root)
+        if joint is None:
+            raise RuntimeError(
+                "set_pose: the robot has no free joint; attach it with arena.add_free_entity()"
+            )
+        x, y, heading = values
+        bound = physics.bind(joint)
+        bound.qpos = [x, y, 0.0, math.cos(heading / 2.0), 0.0, 0.0, math.sin(heading / 2.0)]
+        bound.qvel = np.zeros(6)
+        physics.bind(self.wheel_joints).qvel = np.zeros(2)
+        physics.forward()
+
+    def get_pose_3d(self, physics) -> tuple[np.ndarray, np.ndarray]:
+        """Returns composer's pose: (position (3,), quaternion w, x, y, z (4,)), world frame."""
+        return super().get_pose(physics)
+
+    def shift_pose(self, physics, position=None, quaternion=None, rotate_velocity=False):
+        """composer's `shift_pose`, reading the 3-D pose (this class's `get_pose` is planar)."""
+        current_position, current_quaternion = self.get_pose_3d(physics)
+        new_position, new_quaternion = None, None
+        if position is not None:
+            new_position = current_position + np.asarray(position, dtype=float)
+        if quaternion is not None:
+            quaternion = np.asarray(quaternion, dtype=float)
+            new_quaternion = np.zeros(4)
+            mujoco.mju_mulQuat(new_quaternion, quaternion, np.asarray(current_quaternion))
+            joint = mjcf.get_frame_freejoint(self._mjcf_root)
+            if joint is not None and rotate_velocity:
+                rotated = np.zeros(3)
+                mujoco.mju_rotVecQuat(rotated, np.array(physics.bind(joint).qvel[:3]), quaternion)
+                self.set_velocity(physics, rotated)
+        super().set_pose(physics, position=new_position, quaternion=new_quaternion)
+
+    def get_pose(self, physics) -> np.ndarray:
+        """Returns (x m, y m, heading rad) of the base frame in the world; heading in (-pi, pi]."""
+        bound = physics.bind(self.root_body)
+        xpos, xmat = bound.xpos, bound.xmat
+        return np.array([xpos[0], xpos[1], math.atan2(xmat[3], xmat[0])])
+
+    def get_velocity(self, physics) -> tuple[float, float]:
+        """Returns (forward speed m/s along the heading, yaw rate rad/s), world frame."""
+        linvel, angvel = (physics.bind(s).sensordata for s in self._velocity_sensors)
+        heading = self.get_pose(physics)[2]
+        forward = linvel[0] * math.cos(heading) + linvel[1] * math.sin(heading)
+        return float(forward), float(angvel[2])
+
+    # -- Sensors. -------------------------------------------------------------------------------
+
+    def read_ir(self, physics) -> np.ndarray:
+        """IR distances from the rim (m), shape (8,); `inf` beyond the range or on a miss."""
+        raw = np.array(physics.bind(self.ir_sensors).sensordata, dtype=float)
+        return np.where((raw < 0.0) | (raw > self.ir_max_range_m), np.inf, raw)
+
+    def read_ultrasonic(self, physics) -> np.ndarray:
+        """Ultrasonic distances from the rim (m), shape (5,).
+
+        `inf` beyond `us_max_range_m` or on a miss; `US_OBJECT_NEAR_M` (0.0) for an object
+        nearer than `us_min_range_m`, as the real driver reports it. One ray per transducer: the
+        real beam is about 85 deg wide, so an object off the axis is missed here.
+        """
+        raw = np.array(physics.bind(self.us_sensors).sensordata, dtype=float)
+        out = np.where((raw < 0.0) | (raw > self.us_max_range_m), np.inf, raw)
+        return np.where((raw >= 0.0) & (raw < self.us_min_range_m), US_OBJECT_NEAR_M, out)
+
+    def read_encoders(self, physics) -> tuple[np.ndarray, np.ndarray]:
+        """Returns (wheel angles rad (2,), wheel speeds rad/s (2,)), (left, right)."""
+        angles = np.array(physics.bind(self.encoder_pos_sensors).sensordata, dtype=float)
+        speeds = np.array(physics.bind(self.encoder_vel_sensors).sensordata, dtype=float)
+        return angles, speeds
+
+    def wheel_slip(self, physics) -> np.ndarray:
+        """Longitudinal slip ratio of each wheel, (left, right).
+
+        `(r * omega - v) / |r * omega|`, where `v` is the velocity of the base body at the
+        wheel's contact point (under the axle) along the robot's forward direction. 0 is pure
+        rolling, 1 a wheel spinning on the spot, negative a wheel skidding slower than the
+        ground; `nan` when the wheel barely turns (|r * omega| < 1e-6 m/s).
+        """
+        model, data = physics.model.ptr, physics.data.ptr
+        base = physics.bind(self.root_body)
+        base_id = int(base.element_id)
+        velocity = np.zeros(6)
+        mujoco.mj_objectVelocity(model, data, mujoco.mjtObj.mjOBJ_XBODY, base_id, velocity, 0)
+        angular, linear = velocity[:3], velocity[3:]
+        xmat = np.asarray(base.xmat).reshape(3, 3)
+        forward = np.array([xmat[0, 0], xmat[1, 0], 0.0])
+        forward /= np.linalg.norm(forward)
+        centres = np.asarray(physics.bind(self.wheel_bodies).xpos)
+        contacts = centres - np.array([0.0, 0.0, self.wheel_radius_m])
+        ground = linear + np.cross(angular, contacts - np.asarray(base.xpos))
+        v_ground = ground @ forward
+        rolling = np.asarray(physics.bind(self.wheel_joints).qvel) * self.wheel_radius_m
+        slip = np.full(2, np.nan)
+        turning = np.abs(rolling) >= _SLIP_MIN_ROLLING_MPS
+        slip[turning] = (rolling[turning] - v_ground[turning]) / np.abs(rolling[turning])
+        return slip
