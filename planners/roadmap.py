@@ -1,0 +1,556 @@
+"""The paper's off-line planner (section IV, steps 1-6) plus an optional shortcutting step.
+
+Steps as built here (world frame, metres; ``margin = robot_radius_m + clearance_m``):
+
+1. ``node_count`` random nodes, uniform over the arena, kept where their clearance >= margin.
+2. Between each node and its nearest neighbours (``neighbor_count``, raised like
+   ``2 e ln K`` for large K so big roadmaps stay connected) that see each other,
+   ``edge_control_points`` control points evenly spaced on the joining segment.
+3. Each edge is the clamped cubic B-spline of those control points; a B-spline lies in the
+   convex hull of its control points, so a collinear control polygon gives exactly the segment,
+   and the edge is kept when the segment is collision-free (an exact closed-form test).
+4. Start and goal joined to their nearest reachable (visible) nodes.
+5. networkx Dijkstra on edge lengths. If start and goal are not connected, nodes are added
+   (the count doubled, up to ``max_node_count``) and steps 2-5 repeated; the notes say so.
+6. The route's control points concatenated into one clamped cubic B-spline from start to goal.
+
+Shortcutting (``shortcut=True``, the default; ``False`` reproduces the paper): the route is
+replaced by the exact shortest path of the map inflated by ``margin + hug_slack_m`` (tangent
+segments and arcs, see :mod:`planners.visibility`), and the control points are placed along it
+(every ``control_spacing_m`` on segments, every few degrees on arcs) so the spline hugs it from
+the safe side. If that fails, the Dijkstra route pulled taut by greedy node skipping is used.
+
+Every final spline is sampled every ``check_step_m`` (<= 1 mm) of arc and must have clearance
+>= margin. Where it does not, control points are inserted next to the offending spans (which
+pulls the curve onto its control polygon, which is collision-free) and it is checked again.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass, field, fields, replace
+from functools import cached_property
+
+import networkx as nx
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.interpolate import BSpline
+from scipy.spatial import cKDTree
+
+from planners.bspline import arc_length, clamped_cubic, dense_samples
+from planners.errors import NoPathError, PlanningError
+from planners.trajectory import ReferenceTrajectory
+from planners.visibility import TangentPath, tangent_path
+from planners.world import WorldMap, require_free
+
+__all__ = ["Plan", "PlannerParams", "RoadmapEdge", "plan"]
+
+# Edges and route segments must clear the margin by this much, so that round-off in the dense
+# check of a spline lying exactly on such a segment cannot fail it.
+_EDGE_EPS_M = 1e-7
+
+
+def _check_int(name: str, value: object, minimum: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
+        raise ValueError(f"{name} must be an int >= {minimum}, got {value!r}")
+    return int(value)
+
+
+def _check_float(name: str, value: object, *, positive: bool, maximum: float = math.inf) -> float:
+    ok = not isinstance(value, bool) and isinstance(value, (int, float, np.integer, np.floating))
+    v = float(value) if ok else math.nan  # type: ignore[arg-type]
+    if not (math.isfinite(v) and (v > 0.0 if positive else v >= 0.0) and v <= maximum):
+        bound = "> 0" if positive else ">= 0"
+        extra = f" and <= {maximum}" if math.isfinite(maximum) else ""
+        raise ValueError(f"{name} must be a finite number {bound}{extra} (m), got {value!r}")
+    return v
+
+
+@dataclass(frozen=True)
+class PlannerParams:
+    """Settings of :func:`plan` (lengths in metres).
+
+    Attributes:
+        node_count: random nodes placed first (step 1; the paper used 9), >= 1.
+        robot_radius_m: robot body radius (Khepera IV: 0.070 m), > 0.
+        clearance_m: extra distance kept from obstacles and walls, >= 0.
+        shortcut: True (default) adds the shortcutting step; False reproduces the paper.
+        max_node_count: bound for the automatic node-count increase, >= node_count.
+        neighbor_count: neighbours each node tries to join (step 2), >= 1.
+        edge_control_points: control points per roadmap edge, both nodes included, >= 4.
+        hug_slack_m: extra inflation of the path the shortcut spline hugs, > 0.
+        control_spacing_m: control-point spacing along straight pieces (shortcut), > 0.
+        max_repairs: rounds of control-point insertion allowed per spline, >= 0.
+        check_step_m: arc-length step of the final collision check, in (0, 0.001].
+    """
+
+    node_count: int = 9
+    robot_radius_m: float = 0.07
+    clearance_m: float = 0.05
+    shortcut: bool = True
+    max_node_count: int = 1152
+    neighbor_count: int = 8
+    edge_control_points: int = 5
+    hug_slack_m: float = 0.01
+    control_spacing_m: float = 0.1
+    max_repairs: int = 12
+    check_step_m: float = 0.001
+
+    def __post_init__(self) -> None:
+        _check_int("node_count", self.node_count, 1)
+        _check_int("max_node_count", self.max_node_count, 1)
+        if self.max_node_count < self.node_count:
+            raise ValueError(
+                f"max_node_count must be >= node_count={self.node_count}, got {self.max_node_count}"
+            )
+        _check_int("neighbor_count", self.neighbor_count, 1)
+        _check_int("edge_control_points", self.edge_control_points, 4)
+        _check_int("max_repairs", self.max_repairs, 0)
+        if not isinstance(self.shortcut, bool):
+            raise ValueError(f"shortcut must be a bool, got {self.shortcut!r}")
+        for name in ("robot_radius_m", "hug_slack_m", "control_spacing_m"):
+            object.__setattr__(self, name, _check_float(name, getattr(self, name), positive=True))
+        object.__setattr__(
+            self, "clearance_m", _check_float("clearance_m", self.clearance_m, positive=False)
+        )
+        object.__setattr__(
+            self,
+            "check_step_m",
+            _check_float("check_step_m", self.check_step_m, positive=True, maximum=0.001),
+        )
+
+    @property
+    def margin_m(self) -> float:
+        """Inflation of obstacles and walls: robot radius + clearance (m)."""
+        return self.robot_radius_m + self.clearance_m
+
+    def scaled(self, factor: float) -> PlannerParams:
+        """These settings with every length but ``check_step_m`` multiplied by ``factor``."""
+        f = float(factor)
+        return replace(
+            self,
+            **{
+                fl.name: getattr(self, fl.name) * f
+                for fl in fields(self)
+                if fl.name.endswith("_m") and fl.name != "check_step_m"
+            },
+        )
+
+
+@dataclass(frozen=True, eq=False)
+class RoadmapEdge:
+    """One roadmap edge (steps 2-3): a clamped cubic B-spline between nodes ``u`` and ``v``.
+
+    Attributes:
+        u, v: node ids (rows of ``Plan.nodes``).
+        control_points: (edge_control_points, 2) control points from node u to node v (m).
+        length_m: curve length (m).
+    """
+
+    u: int
+    v: int
+    control_points: NDArray[np.float64]
+    length_m: float
+
+    def spline(self) -> BSpline:
+        """The edge curve (parameter u in [0, 1])."""
+        return clamped_cubic(self.control_points)
+
+
+@dataclass(frozen=True, eq=False)
+class Plan:
+    """The result of :func:`plan`.
+
+    Attributes:
+        nodes: (K, 2) roadmap nodes (m); row 0 is the start, row K-1 the goal.
+        edge_pairs: (E, 2) node ids of the roadmap edges (``edges`` builds them on access).
+        graph: networkx Graph over node ids, edge attribute ``weight`` = length (m), node
+            attribute ``xy``.
+        route: Dijkstra route as node ids from 0 (start) to K-1 (goal); empty if the roadmap
+            never connected them (possible only with ``shortcut=True``, see ``notes``).
+        control_points: (N, 2) control points of the final clamped cubic B-spline (step 6).
+        waypoints: (M, 2) the collision-free polyline the control points were placed along.
+        length_m: length of the final spline (m).
+        optimal_length_m: length of the exact shortest path at the same margin (m).
+        optimal_path: (P, 2) polyline of that shortest path (arcs sampled every 5 degrees).
+        ratio: length_m / optimal_length_m.
+        min_clearance_m: smallest clearance of the final spline on the check samples (m).
+        method: "paper", "visibility" (shortcut to the hugged shortest path) or
+            "roadmap-shortcut" (Dijkstra route pulled taut).
+        notes: what was done (node counts raised, shortcut, repairs, ...).
+        params: the settings used.
+        start_xy, goal_xy: end points (m).
+    """
+
+    nodes: NDArray[np.float64]
+    edge_pairs: NDArray[np.intp]
+    graph: nx.Graph
+    route: tuple[int, ...]
+    control_points: NDArray[np.float64]
+    waypoints: NDArray[np.float64]
+    length_m: float
+    optimal_length_m: float
+    optimal_path: NDArray[np.float64]
+    ratio: float
+    min_clearance_m: float
+    method: str
+    notes: tuple[str, ...]
+    params: PlannerParams
+    start_xy: NDArray[np.float64]
+    goal_xy: NDArray[np.float64]
+
+    @cached_property
+    def edges(self) -> tuple[RoadmapEdge, ...]:
+        """Every roadmap edge with its control points and length (built on first access)."""
+        n = self.params.edge_control_points
+        frac = np.linspace(0.0, 1.0, n)[:, None]
+        out = []
+        for u, v in self.edge_pairs.tolist():
+            a, b = self.nodes[u], self.nodes[v]
+            cp = a + frac * (b - a)
+            cp.setflags(write=False)
+            out.append(RoadmapEdge(u, v, cp, float(self.graph.edges[u, v]["weight"])))
+        return tuple(out)
+
+    def spline(self) -> BSpline:
+        """The final clamped cubic B-spline from start to goal."""
+        return clamped_cubic(self.control_points)
+
+    def trajectory(
+        self,
+        speed_mps: float = 0.15,
+        max_accel_mps2: float = 0.5,
+        max_yaw_rate_radps: float = 3.0,
+        samples_per_m: int = 200,
+    ) -> ReferenceTrajectory:
+        """The reference trajectory along the final spline (see ReferenceTrajectory)."""
+        return ReferenceTrajectory.from_control_points(
+            self.control_points, speed_mps, max_accel_mps2, max_yaw_rate_radps, samples_per_m
+        )
+
+
+# ---------------------------------------------------------------------- roadmap (steps 1-5)
+def _sample_free(
+    world: WorldMap, count: int, margin: float, rng: np.random.Generator
+) -> NDArray[np.float64]:
+    """``count`` uniform random points with clearance >= margin (step 1)."""
+    lo = np.array([margin, margin])
+    hi = np.array([world.width_m - margin, world.height_m - margin])
+    if np.any(hi <= lo):
+        raise NoPathError(
+            f"the arena {world.width_m} x {world.height_m} m has no room for the robot at margin "
+            f"{margin:.3f} m: lower clearance_m or the robot radius"
+        )
+    got: list[NDArray[np.float64]] = []
+    have = 0
+    for _ in range(200):
+        batch = rng.uniform(lo, hi, size=(max(2 * (count - have), 32), 2))
+        batch = batch[world.clearance(batch) >= margin + _EDGE_EPS_M]
+        got.append(batch[: count - have])
+        have += len(got[-1])
+        if have >= count:
+            return np.vstack(got)
+    raise NoPathError(
+        f"could not place {count} random nodes in free space at margin {margin:.3f} m (the free "
+        f"area is tiny): lower clearance_m"
+    )
+
+
+@dataclass
+class _Roadmap:
+    nodes: NDArray[np.float64]
+    pairs: NDArray[np.intp]
+    lengths: NDArray[np.float64]
+    graph: nx.Graph = field(repr=False)
+    route: tuple[int, ...]
+    candidates: int
+
+
+def _build_roadmap(
+    world: WorldMap, start: NDArray, goal: NDArray, random_nodes: NDArray, params: PlannerParams
+) -> _Roadmap:
+    """Steps 2-5 on the given random nodes."""
+    margin = params.margin_m + _EDGE_EPS_M
+    nodes = np.vstack([start, random_nodes, goal])
+    k_all = len(nodes)
+    start_id, goal_id = 0, k_all - 1
+    k = min(k_all - 1, max(params.neighbor_count, math.ceil(2.0 * math.e * math.log(k_all))))
+    tree = cKDTree(nodes)
+    _, nbr = tree.query(nodes, k=k + 1)
+    nbr = np.asarray(nbr).reshape(k_all, -1)
+    i = np.repeat(np.arange(k_all), nbr.shape[1] - 1)
+    j = nbr[:, 1:].reshape(-1)
+    # Step 4: start and goal try every node, nearest first, and keep their k nearest visible.
+    ends = []
+    for end in (start_id, goal_id):
+        others = np.array([n for n in range(k_all) if n != end])
+        order = others[np.argsort(np.hypot(*(nodes[others] - nodes[end]).T), kind="stable")]
+        ok = world.segments_free(np.repeat(nodes[end][None], len(order), 0), nodes[order], margin)
+        ends.append(np.column_stack([np.full(int(min(k, ok.sum())), end), order[ok][:k]]))
+    mid = (i != start_id) & (i != goal_id) & (j != start_id) & (j != goal_id)
+    pairs = np.vstack([np.column_stack([i[mid], j[mid]]), *ends]).astype(np.intp)
+    pairs = np.unique(np.sort(pairs, axis=1), axis=0)
+    pairs = pairs[pairs[:, 0] != pairs[:, 1]]
+    candidates = len(pairs)
+    ok = world.segments_free(nodes[pairs[:, 0]], nodes[pairs[:, 1]], margin)
+    pairs = pairs[ok]
+    lengths = np.hypot(*(nodes[pairs[:, 1]] - nodes[pairs[:, 0]]).T)
+    graph = nx.Graph()
+    graph.add_nodes_from((n, {"xy": (float(x), float(y))}) for n, (x, y) in enumerate(nodes))
+    graph.add_weighted_edges_from(
+        zip(pairs[:, 0].tolist(), pairs[:, 1].tolist(), lengths.tolist(), strict=True)
+    )
+    try:
+        _, route = nx.bidirectional_dijkstra(graph, start_id, goal_id, weight="weight")
+        route_t = tuple(int(n) for n in route)
+    except nx.NetworkXNoPath:
+        route_t = ()
+    return _Roadmap(nodes, pairs, lengths, graph, route_t, candidates)
+
+
+# ---------------------------------------------------------------------- spline fitting
+@dataclass
+class _Fit:
+    control_points: NDArray[np.float64]
+    spline: BSpline
+    rounds: int
+    inserted: int
+    min_clearance_m: float
+
+
+def _fit_spline(
+    world: WorldMap, control_points: NDArray, margin: float, params: PlannerParams
+) -> _Fit | None:
+    """Check the spline of ``control_points`` densely; insert points where it collides."""
+    cp = np.asarray(control_points, dtype=np.float64)
+    start_count = len(cp)
+    for rounds in range(params.max_repairs + 1):
+        spline = clamped_cubic(cp)
+        u, pts = dense_samples(spline, params.check_step_m)
+        clr = world.clearance(pts)
+        bad = clr < margin
+        if not bad.any():
+            return _Fit(cp, spline, rounds, len(cp) - start_count, float(clr.min()))
+        if rounds == params.max_repairs:
+            return None
+        # Span i of a uniform clamped cubic is shaped by control points i..i+3: halve the three
+        # control-polygon edges between them.
+        spans = len(cp) - 3
+        span = np.clip(np.floor(u[bad] * spans).astype(np.intp), 0, spans - 1)
+        mark = np.zeros(len(cp) - 1, dtype=bool)
+        for off in range(3):
+            mark[span + off] = True
+        where = np.flatnonzero(mark)
+        cp = np.insert(cp, where + 1, 0.5 * (cp[where] + cp[where + 1]), axis=0)
+    return None  # pragma: no cover
+
+
+def _at_least_four(points: NDArray) -> NDArray:
+    """Insert midpoints of the longest legs until the polyline has >= 4 points."""
+    pts = np.asarray(points, dtype=np.float64)
+    while len(pts) < 4:
+        legs = np.hypot(*np.diff(pts, axis=0).T)
+        k = int(np.argmax(legs))
+        pts = np.insert(pts, k + 1, 0.5 * (pts[k] + pts[k + 1]), axis=0)
+    return pts
+
+
+def _hug_points(path: TangentPath, params: PlannerParams, slack: float) -> NDArray:
+    """Control points along a shortest path: every control_spacing_m on segments, arcs every
+    few degrees (chord sag <= slack / 2, at most 10 degrees)."""
+    pts = [path.start_xy]
+    for piece in path.pieces:
+        if piece[0] == "line":
+            a, b = piece[1], piece[2]
+            n = max(1, math.ceil(float(np.hypot(*(b - a))) / params.control_spacing_m))
+            pts.extend(a + (b - a) * (np.arange(1, n + 1) / n)[:, None])
+        else:
+            _, c, r, th0, dth = piece
+            step = min(math.radians(10.0), 2.0 * math.acos(max(1.0 - 0.5 * slack / r, -1.0)))
+            n = max(1, math.ceil(abs(dth) / step))
+            th = th0 + dth * np.arange(1, n + 1) / n
+            pts.extend(c + r * np.column_stack([np.cos(th), np.sin(th)]))
+    out = np.vstack(pts)
+    keep = np.ones(len(out), dtype=bool)
+    keep[1:] = np.hypot(*np.diff(out, axis=0).T) > 1e-9
+    out = out[keep]
+    out[-1] = path.goal_xy
+    return _at_least_four(out)
+
+
+def _taut(world: WorldMap, points: NDArray, margin: float) -> NDArray:
+    """Greedy shortcut of a collision-free polyline: from each kept vertex jump to the farthest
+    later vertex it sees."""
+    out = [0]
+    i = 0
+    n = len(points)
+    while i < n - 1:
+        later = np.arange(i + 1, n)
+        ok = world.segments_free(np.repeat(points[i][None], len(later), 0), points[later], margin)
+        j = int(later[np.flatnonzero(ok)[-1]]) if ok.any() else i + 1
+        out.append(j)
+        i = j
+    return points[out]
+
+
+def _route_control_points(nodes: NDArray, route: tuple[int, ...], per_edge: int) -> NDArray:
+    """Step 6: the route's edge control points, concatenated (shared nodes once)."""
+    frac = np.linspace(0.0, 1.0, per_edge)[:-1, None]
+    pts = [nodes[a] + frac * (nodes[b] - nodes[a]) for a, b in itertools.pairwise(route)]
+    return np.vstack([*pts, nodes[route[-1]][None]])
+
+
+# ---------------------------------------------------------------------- plan
+def plan(
+    world: WorldMap,
+    start_xy: ArrayLike,
+    goal_xy: ArrayLike,
+    params: PlannerParams,
+    rng: np.random.Generator,
+) -> Plan:
+    """Plan a collision-free, curvature-continuous path from start to goal.
+
+    Args:
+        world: the known map.
+        start_xy, goal_xy: end points (m, world frame).
+        params: planner settings.
+        rng: the only source of randomness (same seed, same plan, bit for bit).
+
+    Returns:
+        The plan; its final spline has clearance >= params.margin_m on samples at most
+        ``params.check_step_m`` apart.
+
+    Raises:
+        InvalidEndpointError: start or goal outside the arena or inside an inflated obstacle.
+        NoPathError: no collision-free path (the message says which parameters to change).
+        PlanningError: start and goal coincide.
+    """
+    if not isinstance(world, WorldMap):
+        raise ValueError(f"world must be a WorldMap, got {type(world).__name__}")
+    if not isinstance(params, PlannerParams):
+        raise ValueError(f"params must be a PlannerParams, got {type(params).__name__}")
+    if not isinstance(rng, np.random.Generator):
+        raise ValueError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
+    margin = params.margin_m
+    start = require_free(world, "start", start_xy, margin)
+    goal = require_free(world, "goal", goal_xy, margin)
+    if np.array_equal(start, goal):
+        raise PlanningError(f"start and goal are the same point ({start[0]}, {start[1]}) m")
+    notes: list[str] = []
+
+    # The exact optimum first: if it does not exist, no roadmap can find a path.
+    optimum = tangent_path(world, start, goal, margin)
+
+    # Steps 1-5, with the node count raised while start and goal stay disconnected.
+    count = params.node_count
+    random_nodes = _sample_free(world, count, margin, rng)
+    while True:
+        roadmap = _build_roadmap(world, start, goal, random_nodes, params)
+        if roadmap.route or count >= params.max_node_count:
+            break
+        new_count = min(2 * count, params.max_node_count)
+        notes.append(
+            f"roadmap with {count} random nodes left start and goal disconnected; "
+            f"raised node count to {new_count}"
+        )
+        random_nodes = np.vstack(
+            [random_nodes, _sample_free(world, new_count - count, margin, rng)]
+        )
+        count = new_count
+    notes.append(
+        f"roadmap: {count} random nodes, {len(roadmap.pairs)} of {roadmap.candidates} candidate "
+        f"edges collision-free"
+    )
+    if roadmap.route:
+        route_len = float(
+            sum(roadmap.graph.edges[a, b]["weight"] for a, b in itertools.pairwise(roadmap.route))
+        )
+        notes.append(
+            f"Dijkstra route: {len(roadmap.route)} nodes, polygon length {route_len:.4f} m"
+        )
+    elif not params.shortcut:
+        raise NoPathError(
+            f"the roadmap did not connect start and goal with up to max_node_count="
+            f"{params.max_node_count} random nodes (a path exists: the optimum is "
+            f"{optimum.length_m:.3f} m): raise max_node_count (or node_count), or lower "
+            f"clearance_m={params.clearance_m} to widen the passages"
+        )
+    else:
+        notes.append(
+            f"roadmap did not connect start and goal with max_node_count={params.max_node_count}"
+        )
+
+    fit: _Fit | None = None
+    method = ""
+    waypoints = np.empty((0, 2))
+    if params.shortcut:
+        for slack in (params.hug_slack_m, params.hug_slack_m / 3.0, params.hug_slack_m / 10.0):
+            try:
+                hug = tangent_path(world, start, goal, margin + slack)
+            except NoPathError:
+                notes.append(f"no shortest path at margin + {slack:.4f} m")
+                continue
+            waypoints = _hug_points(hug, params, slack)
+            if not world.segments_free(waypoints[:-1], waypoints[1:], margin + _EDGE_EPS_M).all():
+                notes.append(f"hugged polyline at slack {slack:.4f} m not free")
+                continue
+            fit = _fit_spline(world, waypoints, margin, params)
+            if fit is not None:
+                method = "visibility"
+                notes.append(
+                    f"shortcut: route replaced by the shortest path at margin {margin:.3f} + "
+                    f"{slack:.4f} m, {len(waypoints)} control points along it"
+                )
+                break
+        if fit is None and roadmap.route:
+            waypoints = _at_least_four(
+                _taut(world, roadmap.nodes[list(roadmap.route)], margin + _EDGE_EPS_M)
+            )
+            fit = _fit_spline(world, waypoints, margin, params)
+            if fit is not None:
+                method = "roadmap-shortcut"
+                notes.append(f"shortcut: Dijkstra route pulled taut to {len(waypoints)} points")
+    if fit is None and roadmap.route:
+        waypoints = _route_control_points(roadmap.nodes, roadmap.route, params.edge_control_points)
+        fit = _fit_spline(world, waypoints, margin, params)
+        if fit is not None:
+            method = "paper"
+            notes.append(f"step 6: route stored as {len(waypoints)} control points")
+    if fit is None:
+        raise NoPathError(
+            f"no curvature-continuous path cleared margin {margin:.3f} m after "
+            f"{params.max_repairs} repair rounds: raise max_repairs or node_count, or lower "
+            f"clearance_m={params.clearance_m}"
+        )
+    if fit.rounds:
+        notes.append(f"spline repaired: {fit.rounds} rounds inserted {fit.inserted} control points")
+    length = arc_length(fit.spline)
+    notes.append(
+        f"final spline: {len(fit.control_points)} control points, length {length:.4f} m, "
+        f"min clearance {fit.min_clearance_m:.4f} m (margin {margin:.3f} m) on "
+        f"{params.check_step_m * 1e3:.1f} mm samples"
+    )
+    arrays = {
+        "nodes": roadmap.nodes,
+        "edge_pairs": roadmap.pairs,
+        "control_points": fit.control_points,
+        "waypoints": waypoints,
+        "optimal_path": optimum.polyline(),
+    }
+    for arr in arrays.values():
+        arr.setflags(write=False)
+    return Plan(
+        graph=roadmap.graph,
+        route=roadmap.route,
+        length_m=length,
+        optimal_length_m=optimum.length_m,
+        ratio=length / optimum.length_m,
+        min_clearance_m=fit.min_clearance_m,
+        method=method,
+        notes=tuple(notes),
+        params=params,
+        start_xy=start.copy(),
+        goal_xy=goal.copy(),
+        **arrays,
+    )

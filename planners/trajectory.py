@@ -1,0 +1,340 @@
+"""Reference trajectory from stored B-spline control points (the paper's off-line output).
+
+The clamped cubic B-spline of the control points is re-parametrised by arc length ``s`` (m). A
+speed profile ``v(s)`` starts at 0, rises to ``speed_mps`` with acceleration at most
+``max_accel_mps2``, is lowered wherever ``|curvature| * v`` would exceed ``max_yaw_rate_radps``,
+and comes back to 0 at the goal (forward and backward passes). Between grid points the
+acceleration is constant, so ``v^2`` is linear in ``s`` and the time law ``t(s)`` is exact for
+that profile. A sample gives the reference posture ``(x_r, y_r, a_r)`` with
+``a_r = atan2(y', x')`` (eq. 8), ``v_r``, ``w_r = v_r * curvature`` (eq. 7) and the time
+derivatives ``v_r'`` and ``w_r'`` the sliding-mode law needs. World frame, SI units.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.interpolate import BSpline, CubicHermiteSpline
+from scipy.optimize import minimize_scalar
+
+from planners.bspline import (
+    breakpoints,
+    clamped_cubic,
+    curvature_derivative,
+    derivatives,
+    interval_lengths,
+    speed,
+)
+
+__all__ = ["ReferenceTrajectory", "TrajectorySample"]
+
+
+@dataclass(frozen=True)
+class TrajectorySample:
+    """The reference state at one instant (world frame, SI units).
+
+    Attributes:
+        t_s: time since the start (s).
+        s_m: arc length from the start (m).
+        x_m, y_m: position (m).
+        heading_rad: tangent direction ``atan2(y', x')`` from +x, counter-clockwise (eq. 8).
+        v_mps: linear speed (m/s).
+        w_radps: angular speed ``v * curvature`` (rad/s, eq. 7).
+        dv_mps2: dv/dt (m/s^2).
+        dw_radps2: dw/dt (rad/s^2).
+        curvature_1pm: signed curvature (1/m, positive turning left).
+    """
+
+    t_s: float
+    s_m: float
+    x_m: float
+    y_m: float
+    heading_rad: float
+    v_mps: float
+    w_radps: float
+    dv_mps2: float
+    dw_radps2: float
+    curvature_1pm: float
+
+
+def _positive(name: str, value: object, unit: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ValueError(f"{name} must be a number > 0 ({unit}), got {value!r}")
+    value = float(value)
+    if not (math.isfinite(value) and value > 0.0):
+        raise ValueError(f"{name} must be finite and > 0 ({unit}), got {value!r}")
+    return value
+
+
+@dataclass(frozen=True, eq=False)
+class ReferenceTrajectory:
+    """A time-parametrised reference along a clamped cubic B-spline.
+
+    Build it with :meth:`from_control_points`. Attributes are validated on construction.
+
+    Attributes:
+        control_points: (N, 2) control points (m), N >= 4.
+        speed_mps: cruise speed (m/s), > 0.
+        max_accel_mps2: bound on |dv/dt| (m/s^2), > 0.
+        max_yaw_rate_radps: bound on |w| = |v * curvature| (rad/s), > 0.
+        samples_per_m: density of the arc-length and speed-profile tables (1/m), >= 10.
+    """
+
+    control_points: NDArray[np.float64]
+    speed_mps: float
+    max_accel_mps2: float = 0.5
+    max_yaw_rate_radps: float = 3.0
+    samples_per_m: int = 200
+    _spline: BSpline = field(init=False, repr=False)
+    _u_of_s: CubicHermiteSpline = field(init=False, repr=False)
+    _s: NDArray[np.float64] = field(init=False, repr=False)
+    _v: NDArray[np.float64] = field(init=False, repr=False)
+    _a: NDArray[np.float64] = field(init=False, repr=False)
+    _t: NDArray[np.float64] = field(init=False, repr=False)
+    _xy: NDArray[np.float64] = field(init=False, repr=False)
+
+    @classmethod
+    def from_control_points(
+        cls,
+        control_points: ArrayLike,
+        speed_mps: float,
+        max_accel_mps2: float = 0.5,
+        max_yaw_rate_radps: float = 3.0,
+        samples_per_m: int = 200,
+    ) -> ReferenceTrajectory:
+        """Build the trajectory of the clamped cubic B-spline of ``control_points``.
+
+        Args:
+            control_points: (N, 2) array (m), N >= 4.
+            speed_mps: cruise speed v_r (m/s).
+            max_accel_mps2: acceleration bound (m/s^2).
+            max_yaw_rate_radps: turning-rate bound (rad/s).
+            samples_per_m: table density (samples per metre of path), >= 10.
+
+        Raises:
+            ValueError: a parameter is out of range, or the curve has a zero-speed point (cusp).
+        """
+        return cls(
+            np.asarray(control_points, dtype=np.float64),
+            speed_mps,
+            max_accel_mps2,
+            max_yaw_rate_radps,
+            samples_per_m,
+        )
+
+    def __post_init__(self) -> None:
+        set_ = object.__setattr__
+        set_(self, "speed_mps", _positive("speed_mps", self.speed_mps, "m/s"))
+        set_(self, "max_accel_mps2", _positive("max_accel_mps2", self.max_accel_mps2, "m/s^2"))
+        set_(
+            self,
+            "max_yaw_rate_radps",
+            _positive("max_yaw_rate_radps", self.max_yaw_rate_radps, "rad/s"),
+        )
+        spm = self.samples_per_m
+        if isinstance(spm, bool) or not isinstance(spm, (int, np.integer)) or spm < 10:
+            raise ValueError(f"samples_per_m must be an int >= 10 (1/m), got {spm!r}")
+        cp = np.array(self.control_points, dtype=np.float64)
+        spline = clamped_cubic(cp)  # validates shape and finiteness
+        cp.setflags(write=False)
+        set_(self, "control_points", cp)
+        set_(self, "_spline", spline)
+
+        # Arc length table s(u): Gauss-Legendre on sub-intervals of each knot span.
+        br = breakpoints(spline)
+        coarse = interval_lengths(spline, br)
+        pieces = [
+            np.linspace(br[i], br[i + 1], max(4, math.ceil(coarse[i] * spm)) + 1)[:-1]
+            for i in range(len(br) - 1)
+        ]
+        u_tab = np.concatenate([*pieces, br[-1:]])
+        s_tab = np.concatenate([[0.0], np.cumsum(interval_lengths(spline, u_tab))])
+        sp = speed(spline, u_tab)
+        length = float(s_tab[-1])
+        if not length > 0.0:
+            raise ValueError("control_points give a curve of zero length")
+        if sp.min() <= 1e-9 * length:
+            raise ValueError(
+                "control_points give a curve with a zero-speed point (a cusp): "
+                "remove repeated or back-tracking control points"
+            )
+        # u(s) as a cubic Hermite interpolant with the exact slope du/ds = 1/|P'(u)|.
+        set_(self, "_u_of_s", CubicHermiteSpline(s_tab, u_tab, 1.0 / sp, extrapolate=True))
+
+        # Speed profile on a uniform arc-length grid.
+        m = max(2, math.ceil(length * spm))
+        s = np.linspace(0.0, length, m + 1)
+        kappa = np.abs(self._geometry(s)[3])
+        with np.errstate(divide="ignore"):
+            lim = np.minimum(self.speed_mps, self.max_yaw_rate_radps / kappa)
+        # Each node's cap also covers its two neighbours, so v stays under the limit between
+        # grid points (v is monotone on each interval).
+        cap = np.minimum(lim, np.minimum(np.r_[lim[0], lim[:-1]], np.r_[lim[1:], lim[-1]]))
+        ds = length / m
+        step = 2.0 * self.max_accel_mps2 * ds
+        k = np.arange(m + 1, dtype=np.float64)
+        # Forward pass v_k^2 = min(cap_k^2, v_{k-1}^2 + 2 a ds) with v_0 = 0, written as a
+        # running minimum; backward pass likewise with v_m = 0.
+        b = cap**2 - step * k
+        b[0] = 0.0
+        w_fwd = step * k + np.minimum.accumulate(b)
+        f = w_fwd + step * k
+        f[-1] = step * k[-1]
+        w = np.minimum(w_fwd, np.minimum.accumulate(f[::-1])[::-1] - step * k)
+        w = np.clip(w, 0.0, None)
+        w[0] = 0.0
+        w[-1] = 0.0
+        v = np.sqrt(w)
+        a = np.diff(w) / (2.0 * ds)
+        vsum = v[:-1] + v[1:]
+        dt = np.where(vsum > 0.0, 2.0 * ds / np.where(vsum > 0.0, vsum, 1.0), 0.0)
+        t = np.concatenate([[0.0], np.cumsum(dt)])
+        for name, arr in (("_s", s), ("_v", v), ("_a", a), ("_t", t)):
+            arr.setflags(write=False)
+            set_(self, name, arr)
+        xy = spline(np.clip(self._u_of_s(s), 0.0, 1.0))
+        xy.setflags(write=False)
+        set_(self, "_xy", xy)
+
+    # ------------------------------------------------------------------ properties
+    @property
+    def length_m(self) -> float:
+        """Arc length of the path (m)."""
+        return float(self._s[-1])
+
+    @property
+    def duration_s(self) -> float:
+        """Time from start to goal along the speed profile (s)."""
+        return float(self._t[-1])
+
+    @property
+    def spline(self) -> BSpline:
+        """The clamped cubic B-spline, parametrised by u in [0, 1]."""
+        return self._spline
+
+    def speed_profile(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Grid arc lengths (m) and the speed v(s) there (m/s)."""
+        return self._s.copy(), self._v.copy()
+
+    # ------------------------------------------------------------------ geometry
+    def parameter_at_arclength(self, s_m: ArrayLike) -> NDArray[np.float64]:
+        """Spline parameter u (in [0, 1]) at arc length ``s_m`` (clipped to [0, length])."""
+        s = np.clip(np.asarray(s_m, dtype=np.float64), 0.0, self.length_m)
+        return np.clip(self._u_of_s(s), 0.0, 1.0)
+
+    def positions_at_arclength(self, s_m: ArrayLike) -> NDArray[np.float64]:
+        """Positions (..., 2) (m) at arc lengths ``s_m``."""
+        return self._spline(self.parameter_at_arclength(s_m))
+
+    def _geometry(self, s_m: ArrayLike):
+        """x, y, heading, curvature, dcurvature/ds at arc lengths ``s_m`` (arrays)."""
+        u = self.parameter_at_arclength(s_m)
+        p, d1, d2 = derivatives(self._spline, u, 2)
+        sp = np.hypot(d1[..., 0], d1[..., 1])
+        kappa = (d1[..., 0] * d2[..., 1] - d1[..., 1] * d2[..., 0]) / sp**3
+        heading = np.arctan2(d1[..., 1], d1[..., 0])  # eq. 8
+        dkappa = curvature_derivative(self._spline, u)
+        return p[..., 0], p[..., 1], heading, kappa, dkappa
+
+    def polyline(self, step_m: float = 0.01) -> NDArray[np.float64]:
+        """Points (M, 2) evenly spaced in arc length, at most ``step_m`` apart, ends included."""
+        step = _positive("step_m", step_m, "m")
+        n = max(1, math.ceil(self.length_m / step))
+        return self.positions_at_arclength(np.linspace(0.0, self.length_m, n + 1))
+
+    # ------------------------------------------------------------------ time law
+    def _interval(self, s: float) -> int:
+        ds = self._s[1]
+        return int(min(max(math.floor(s / ds), 0), len(self._a) - 1))
+
+    def _speed_time(self, s: float) -> tuple[float, float, float]:
+        """(v, dv/dt, t) at arc length s in [0, length]."""
+        k = self._interval(s)
+        vk, ak, sk = float(self._v[k]), float(self._a[k]), float(self._s[k])
+        v = math.sqrt(max(vk * vk + 2.0 * ak * (s - sk), 0.0))
+        t = float(self._t[k]) + (2.0 * (s - sk) / (vk + v) if vk + v > 0.0 else 0.0)
+        return v, ak, t
+
+    def time_at_arclength(self, s_m: float) -> float:
+        """Time (s) at which the reference reaches arc length ``s_m`` (clipped to the path)."""
+        s = min(max(float(s_m), 0.0), self.length_m)
+        return self._speed_time(s)[2]
+
+    def _make(self, t: float, s: float, v: float, dv: float) -> TrajectorySample:
+        x, y, heading, kappa, dkappa = (float(g) for g in self._geometry(s))
+        w = v * kappa  # eq. 7
+        dw = dv * kappa + v * v * dkappa
+        return TrajectorySample(t, s, x, y, heading, v, w, dv, dw, kappa)
+
+    def sample(self, t_s: float) -> TrajectorySample:
+        """Reference state at time ``t_s`` (s).
+
+        Before 0 it is the start at rest; after ``duration_s`` the goal at rest (all speeds and
+        their derivatives zero).
+        """
+        t = float(t_s)
+        if not math.isfinite(t):
+            raise ValueError(f"t_s must be finite (s), got {t_s!r}")
+        if t < 0.0:
+            return self._make(t, 0.0, 0.0, 0.0)
+        if t > self.duration_s:
+            return self._make(t, self.length_m, 0.0, 0.0)
+        k = int(min(max(np.searchsorted(self._t, t, side="right") - 1, 0), len(self._a) - 1))
+        tau = t - float(self._t[k])
+        vk, ak = float(self._v[k]), float(self._a[k])
+        s = float(self._s[k]) + vk * tau + 0.5 * ak * tau * tau
+        s = min(max(s, float(self._s[k])), float(self._s[k + 1]))
+        v = max(vk + ak * tau, 0.0)
+        return self._make(t, s, v, ak)
+
+    def sample_at_arclength(self, s_m: float) -> TrajectorySample:
+        """Reference state when the reference point is at arc length ``s_m`` (clipped)."""
+        s = min(max(float(s_m), 0.0), self.length_m)
+        v, dv, t = self._speed_time(s)
+        return self._make(t, s, v, dv)
+
+    def nearest_arclength(
+        self, xy: ArrayLike, s_from_m: float = 0.0, window_m: float | None = None
+    ) -> float:
+        """Arc length (m) of the path point closest to ``xy``, searched at or after ``s_from_m``.
+
+        Args:
+            xy: query position (m).
+            s_from_m: smallest arc length considered (m).
+            window_m: if given, only ``[s_from_m, s_from_m + window_m]`` is searched (m, >= 0).
+        """
+        q = np.asarray(xy, dtype=np.float64).reshape(2)
+        lo = min(max(float(s_from_m), 0.0), self.length_m)
+        if window_m is None:
+            hi = self.length_m
+        else:
+            if not (math.isfinite(window_m) and window_m >= 0.0):
+                raise ValueError(f"window_m must be finite and >= 0 (m), got {window_m!r}")
+            hi = min(self.length_m, lo + float(window_m))
+        if hi <= lo:
+            return lo
+        ds = float(self._s[1])
+        k0 = math.ceil(lo / ds)
+        k1 = math.floor(hi / ds)
+        cand_s = np.concatenate([[lo], self._s[k0 : k1 + 1], [hi]])
+        cand_xy = np.vstack(
+            [self.positions_at_arclength(lo)[None], self._xy[k0 : k1 + 1],
+             self.positions_at_arclength(hi)[None]]
+        )  # fmt: skip
+        d2 = np.sum((cand_xy - q) ** 2, axis=1)
+        best = int(np.argmin(d2))
+        s_best, d_best = float(cand_s[best]), float(d2[best])
+        a, b = max(lo, s_best - ds), min(hi, s_best + ds)
+        if b > a:
+            res = minimize_scalar(
+                lambda s: float(np.sum((self.positions_at_arclength(s) - q) ** 2)),
+                bounds=(a, b),
+                method="bounded",
+                options={"xatol": 1e-9},
+            )
+            if res.fun < d_best:
+                s_best = float(res.x)
+        return s_best

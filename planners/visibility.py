@@ -1,0 +1,363 @@
+"""Distance-optimal baseline: the exact shortest path on the inflated map (tangent graph).
+
+Inflating a box by ``margin_m`` gives a rounded rectangle: the hull of four discs of radius
+``margin_m`` centred on its corners, each contributing only the quarter arc that faces outwards;
+inflating a circle gives a disc of radius ``radius_m + margin_m``. The free space for the robot's
+centre is the arena shrunk by ``margin_m`` minus these shapes. Its shortest paths are made of
+straight segments tangent to the discs (a rounded rectangle's sides are the outer tangents of
+its corner discs) and arcs of the discs, so this module builds the exact *tangent graph*:
+
+- nodes: tangent points of every bitangent between discs (and from the start and goal points),
+  one node per travel direction (counter-clockwise / clockwise) along the disc;
+- edges: tangent segments, and arcs between consecutive tangent points on a disc travelled in
+  the node's direction; both kept only when collision-free;
+- networkx Dijkstra on edge lengths.
+
+Why exact tangents rather than polygons: a polygon inscribed in the arcs would give a lower bound
+that is too low, a circumscribed one an "optimum" longer than some feasible paths; tangents give
+the true optimum. The tests accept a segment or arc whose clearance is at least
+``margin_m - 1e-9`` m, so round-off can only make the optimum shorter, never longer: it stays a
+valid lower bound for any path whose clearance is at least ``margin_m``.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass
+
+import networkx as nx
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from planners.errors import NoPathError
+from planners.world import Box, WorldMap, require_free
+
+__all__ = ["TangentPath", "shortest_path", "tangent_path"]
+
+_TOL_M = 1e-9
+_TWO_PI = 2.0 * math.pi
+_ARC_CHECK_STEP_M = 0.01
+
+
+@dataclass(frozen=True)
+class TangentPath:
+    """A shortest path as exact pieces.
+
+    Attributes:
+        length_m: exact length (m).
+        pieces: ``("line", p, q)`` or ``("arc", centre, radius_m, theta0_rad, dtheta_rad)``
+            (``dtheta_rad`` signed, positive counter-clockwise), in travel order.
+        start_xy, goal_xy: the end points (m).
+    """
+
+    length_m: float
+    pieces: tuple[tuple, ...]
+    start_xy: NDArray[np.float64]
+    goal_xy: NDArray[np.float64]
+
+    def polyline(self, max_angle_step_rad: float = math.radians(5.0)) -> NDArray[np.float64]:
+        """Vertices (M, 2): segment ends plus points on each arc at most this angle apart."""
+        pts = [self.start_xy]
+        for piece in self.pieces:
+            if piece[0] == "line":
+                pts.append(piece[2])
+            else:
+                _, c, r, th0, dth = piece
+                n = max(1, math.ceil(abs(dth) / max_angle_step_rad - 1e-9))
+                th = th0 + dth * np.arange(1, n + 1) / n
+                pts.extend(c + r * np.column_stack([np.cos(th), np.sin(th)]))
+        out = np.vstack(pts)
+        keep = np.ones(len(out), dtype=bool)
+        keep[1:] = np.hypot(*np.diff(out, axis=0).T) > 1e-12
+        keep[-1] = True
+        return out[keep]
+
+
+def _discs(world: WorldMap, margin_m: float):
+    """Centres (C, 2), radii (C,), sector start and width (rad) of the inflated map's discs."""
+    centres, radii, lo, width = [], [], [], []
+    inner_lo = np.array([margin_m, margin_m])
+    inner_hi = np.array([world.width_m - margin_m, world.height_m - margin_m])
+    for ob in world.obstacles:
+        if isinstance(ob, Box):
+            corners = (
+                ((ob.x_max_m, ob.y_max_m), 0.0),
+                ((ob.x_min_m, ob.y_max_m), 0.5 * math.pi),
+                ((ob.x_min_m, ob.y_min_m), math.pi),
+                ((ob.x_max_m, ob.y_min_m), 1.5 * math.pi),
+            )
+            for (cx, cy), start in corners:
+                # A quarter arc is monotone in x and y: its bounding box spans its end points.
+                e0 = (cx + margin_m * math.cos(start), cy + margin_m * math.sin(start))
+                e1 = (cx + margin_m * math.cos(start + 0.5 * math.pi),
+                      cy + margin_m * math.sin(start + 0.5 * math.pi))  # fmt: skip
+                bb_lo = np.minimum(e0, e1)
+                bb_hi = np.maximum(e0, e1)
+                if np.any(bb_hi < inner_lo - _TOL_M) or np.any(bb_lo > inner_hi + _TOL_M):
+                    continue
+                centres.append((cx, cy))
+                radii.append(margin_m)
+                lo.append(start)
+                width.append(0.5 * math.pi)
+        else:
+            centres.append((ob.x_m, ob.y_m))
+            radii.append(ob.radius_m + margin_m)
+            lo.append(0.0)
+            width.append(_TWO_PI)
+    c = np.array(centres, dtype=np.float64).reshape(-1, 2)
+    r = np.array(radii, dtype=np.float64)
+    lo_a = np.array(lo, dtype=np.float64)
+    w_a = np.array(width, dtype=np.float64)
+    if len(c):
+        # A corner disc whose centre lies strictly inside another obstacle is covered by that
+        # obstacle's inflation (every arc point is within margin of it): drop it.
+        covered = world.obstacle_clearance(c) < -_TOL_M
+        keep = ~covered | (w_a >= _TWO_PI)
+        c, r, lo_a, w_a = c[keep], r[keep], lo_a[keep], w_a[keep]
+    return c, r, lo_a, w_a
+
+
+def _in_sector(theta: NDArray, lo: NDArray, width: NDArray) -> NDArray[np.bool_]:
+    rel = np.mod(theta - lo + 1e-9, _TWO_PI) - 1e-9
+    return (rel <= width + 1e-9) | (width >= _TWO_PI)
+
+
+def _bitangents(c, r, lo, w, n_points):
+    """All candidate tangent segments between discs; the first ``n_points`` discs are points.
+
+    Returns arrays P (S, 2), Q (S, 2), disc index of P and of Q.
+    """
+    n = len(c)
+    ii, jj = np.triu_indices(n, k=1)
+    d_vec = c[jj] - c[ii]
+    d = np.hypot(d_vec[:, 0], d_vec[:, 1])
+    ok = d > 1e-12
+    ii, jj, d_vec, d = ii[ok], jj[ok], d_vec[ok], d[ok]
+    e = d_vec / d[:, None]
+    nrm = np.column_stack([-e[:, 1], e[:, 0]])
+    ri, rj = r[ii], r[jj]
+    both_points = (ii < n_points) & (jj < n_points)
+    out_p, out_q, out_i, out_j = [], [], [], []
+
+    def emit(mask, nu, p, q, nu_j):
+        keep = mask & _in_sector(np.arctan2(nu[:, 1], nu[:, 0]), lo[ii], w[ii])
+        keep &= _in_sector(np.arctan2(nu_j[:, 1], nu_j[:, 0]), lo[jj], w[jj])
+        out_p.append(p[keep])
+        out_q.append(q[keep])
+        out_i.append(ii[keep])
+        out_j.append(jj[keep])
+
+    # Point to point: the plain segment.
+    sel = both_points
+    out_p.append(c[ii[sel]])
+    out_q.append(c[jj[sel]])
+    out_i.append(ii[sel])
+    out_j.append(jj[sel])
+    # External tangents: normal nu with nu.(cj - ci) = ri - rj; points ci + ri nu, cj + rj nu.
+    cos_e = (ri - rj) / d
+    valid_e = (np.abs(cos_e) < 1.0 - 1e-12) & ~both_points
+    sin_e = np.sqrt(np.clip(1.0 - cos_e**2, 0.0, None))
+    for sgn in (1.0, -1.0):
+        nu = cos_e[:, None] * e + sgn * sin_e[:, None] * nrm
+        emit(valid_e, nu, c[ii] + ri[:, None] * nu, c[jj] + rj[:, None] * nu, nu)
+    # Internal tangents (both discs of positive radius): nu.(cj - ci) = ri + rj;
+    # points ci + ri nu, cj - rj nu.
+    cos_i = (ri + rj) / d
+    valid_i = (cos_i < 1.0 - 1e-12) & (ri > 0.0) & (rj > 0.0)
+    sin_i = np.sqrt(np.clip(1.0 - cos_i**2, 0.0, None))
+    for sgn in (1.0, -1.0):
+        nu = cos_i[:, None] * e + sgn * sin_i[:, None] * nrm
+        emit(valid_i, nu, c[ii] + ri[:, None] * nu, c[jj] - rj[:, None] * nu, -nu)
+    return (
+        np.vstack(out_p),
+        np.vstack(out_q),
+        np.concatenate(out_i),
+        np.concatenate(out_j),
+    )
+
+
+def tangent_path(
+    world: WorldMap, start_xy: ArrayLike, goal_xy: ArrayLike, margin_m: float
+) -> TangentPath:
+    """The exact shortest collision-free path at ``margin_m`` as segments and arcs.
+
+    Raises:
+        InvalidEndpointError: start or goal is not free at ``margin_m``.
+        NoPathError: start and goal are in different components of the free space.
+    """
+    if not (isinstance(margin_m, (int, float)) and math.isfinite(margin_m) and margin_m > 0.0):
+        raise ValueError(f"margin_m must be a finite number > 0 m, got {margin_m!r}")
+    start = require_free(world, "start", start_xy, margin_m)
+    goal = require_free(world, "goal", goal_xy, margin_m)
+    if np.array_equal(start, goal):
+        return TangentPath(0.0, (), start, goal)
+
+    dc, dr, dlo, dw = _discs(world, margin_m)
+    c = np.vstack([start, goal, dc])
+    r = np.concatenate([[0.0, 0.0], dr])
+    lo = np.concatenate([[0.0, 0.0], dlo])
+    w = np.concatenate([[_TWO_PI, _TWO_PI], dw])
+    p, q, ip, iq = _bitangents(c, r, lo, w, n_points=2)
+
+    # Exact test of the whole segment (its end points included).
+    seg_ok = world.segments_free(p, q, margin_m, tol_m=_TOL_M)
+    seg_ok &= np.hypot(*(q - p).T) > 1e-12
+    p, q, ip, iq = p[seg_ok], q[seg_ok], ip[seg_ok], iq[seg_ok]
+    n_seg = len(p)
+    direction = q - p
+    length = np.hypot(direction[:, 0], direction[:, 1])
+
+    def orient(pt, disc):
+        rad = pt - c[disc]
+        s = np.sign(rad[:, 0] * direction[:, 1] - rad[:, 1] * direction[:, 0])
+        return np.where(r[disc] > 0.0, s, 0.0)
+
+    o_p, o_q = orient(p, ip), orient(q, iq)
+    # Node ids: 0 start, 1 goal; endpoint e of segment s travelled with orientation sigma:
+    # 2 + 4 s + 2 e + (sigma < 0).
+    seg_ids = np.arange(n_seg)
+
+    def node_id(end, disc, sigma):
+        ids = 2 + 4 * seg_ids + 2 * end + (sigma < 0)
+        return np.where(disc < 2, disc, ids)
+
+    fwd_u, fwd_v = node_id(0, ip, o_p), node_id(1, iq, o_q)
+    bwd_u, bwd_v = node_id(1, iq, -o_q), node_id(0, ip, -o_p)
+
+    graph = nx.DiGraph()
+    graph.add_weighted_edges_from(zip(fwd_u.tolist(), fwd_v.tolist(), length.tolist(), strict=True))
+    graph.add_weighted_edges_from(zip(bwd_u.tolist(), bwd_v.tolist(), length.tolist(), strict=True))
+
+    # Per-node geometry for arcs and path reconstruction.
+    on_disc = np.concatenate([ip, iq])
+    pts = np.vstack([p, q])
+    ends = np.concatenate([np.zeros(n_seg, np.intp), np.ones(n_seg, np.intp)])
+    segs = np.concatenate([seg_ids, seg_ids])
+    real = on_disc >= 2
+    on_disc, pts, ends, segs = on_disc[real], pts[real], ends[real], segs[real]
+    theta = np.arctan2(pts[:, 1] - c[on_disc, 1], pts[:, 0] - c[on_disc, 0])
+    rel = np.mod(theta - lo[on_disc] + 1e-9, _TWO_PI) - 1e-9
+    # Both travel directions exist at every tangent point (the segment can be run both ways).
+    ids_pos = 2 + 4 * segs + 2 * ends
+    ids_neg = ids_pos + 1
+    node_xy = {}
+    for k in range(len(pts)):
+        node_xy[int(ids_pos[k])] = (int(on_disc[k]), float(theta[k]), 1.0)
+        node_xy[int(ids_neg[k])] = (int(on_disc[k]), float(theta[k]), -1.0)
+
+    arc_a, arc_b, arc_len, arc_disc, arc_rel0, arc_drel = [], [], [], [], [], []
+    order = np.lexsort((rel, on_disc))
+    on_sorted = on_disc[order]
+    bounds = np.flatnonzero(np.diff(on_sorted)) + 1
+    for grp in np.split(order, bounds):
+        if len(grp) < 2:
+            continue
+        disc = int(on_disc[grp[0]])
+        full = w[disc] >= _TWO_PI
+        rr = rel[grp]
+        nxt = np.arange(1, len(grp))
+        cur = np.arange(0, len(grp) - 1)
+        drel = rr[nxt] - rr[cur]
+        if full:
+            cur = np.append(cur, len(grp) - 1)
+            nxt = np.append(nxt, 0)
+            drel = np.append(drel, rr[0] + _TWO_PI - rr[-1])
+        arc_a.append(grp[cur])
+        arc_b.append(grp[nxt])
+        arc_len.append(r[disc] * drel)
+        arc_disc.append(np.full(len(cur), disc))
+        arc_rel0.append(rr[cur])
+        arc_drel.append(drel)
+    if arc_a:
+        a_idx = np.concatenate(arc_a)
+        b_idx = np.concatenate(arc_b)
+        alen = np.concatenate(arc_len)
+        adisc = np.concatenate(arc_disc)
+        arel0 = np.concatenate(arc_rel0)
+        adrel = np.concatenate(arc_drel)
+        # Collision check of arc interiors by sampling (the ends are tangent points, already
+        # checked); a missed sliver can only shorten the optimum, never lengthen it.
+        n_s = np.maximum(np.ceil(alen / _ARC_CHECK_STEP_M).astype(np.intp), 1) + 1
+        which = np.repeat(np.arange(len(alen)), n_s)
+        frac = (np.arange(int(n_s.sum())) - np.repeat(np.cumsum(n_s) - n_s, n_s)) / np.repeat(
+            n_s - 1, n_s
+        )
+        ang = lo[adisc[which]] + arel0[which] + frac * adrel[which]
+        samples = c[adisc[which]] + r[adisc[which], None] * np.column_stack(
+            [np.cos(ang), np.sin(ang)]
+        )
+        bad = world.clearance(samples) < margin_m - _TOL_M
+        arc_ok = np.ones(len(alen), dtype=bool)
+        arc_ok[which[bad]] = False
+        a_idx, b_idx, alen = a_idx[arc_ok], b_idx[arc_ok], alen[arc_ok]
+        # Counter-clockwise: a -> b on the "+" nodes; clockwise: b -> a on the "-" nodes.
+        graph.add_weighted_edges_from(
+            zip(ids_pos[a_idx].tolist(), ids_pos[b_idx].tolist(), alen.tolist(), strict=True)
+        )
+        graph.add_weighted_edges_from(
+            zip(ids_neg[b_idx].tolist(), ids_neg[a_idx].tolist(), alen.tolist(), strict=True)
+        )
+
+    if 0 not in graph or 1 not in graph:
+        raise NoPathError(_no_path_message(margin_m))
+    try:
+        total, route = nx.bidirectional_dijkstra(graph, 0, 1, weight="weight")
+    except nx.NetworkXNoPath:
+        raise NoPathError(_no_path_message(margin_m)) from None
+
+    def xy_of(node: int) -> NDArray[np.float64]:
+        if node == 0:
+            return start
+        if node == 1:
+            return goal
+        s, rest = divmod(node - 2, 4)
+        return p[s] if rest // 2 == 0 else q[s]
+
+    pieces: list[tuple] = []
+    for u, v in itertools.pairwise(route):
+        gu, gv = node_xy.get(u), node_xy.get(v)
+        if (
+            gu is not None
+            and gv is not None
+            and gu[0] == gv[0]
+            and gu[2] == gv[2]
+            and ((u - 2) // 4 != (v - 2) // 4)
+        ):
+            disc, th0, sigma = gu
+            th1 = gv[1]
+            dth = math.remainder(th1 - th0, _TWO_PI)
+            if sigma > 0 and dth < 0.0:
+                dth += _TWO_PI
+            if sigma < 0 and dth > 0.0:
+                dth -= _TWO_PI
+            if abs(dth) > 1e-12:
+                pieces.append(("arc", c[disc].copy(), float(r[disc]), th0, dth))
+        else:
+            pieces.append(("line", xy_of(u).copy(), xy_of(v).copy()))
+    return TangentPath(float(total), tuple(pieces), start, goal)
+
+
+def _no_path_message(margin_m: float) -> str:
+    return (
+        f"no collision-free path exists between start and goal with the obstacles inflated by "
+        f"{margin_m:.3f} m (robot radius + clearance): a passage narrower than "
+        f"{2 * margin_m:.3f} m blocks them; lower clearance_m (or the robot radius), or move "
+        f"the obstacles"
+    )
+
+
+def shortest_path(
+    world: WorldMap, start_xy: ArrayLike, goal_xy: ArrayLike, margin_m: float
+) -> tuple[float, NDArray[np.float64]]:
+    """Length (m) and polyline (M, 2) of the shortest collision-free path at ``margin_m``.
+
+    The length is exact (tangent segments plus arcs); the polyline has the segment ends and
+    points on each arc at most 5 degrees apart (its chords cut the arcs slightly).
+
+    Raises:
+        InvalidEndpointError: start or goal is not free at ``margin_m``.
+        NoPathError: no collision-free path exists.
+    """
+    path = tangent_path(world, start_xy, goal_xy, margin_m)
+    return path.length_m, path.polyline()
