@@ -15,7 +15,7 @@ import os
 # this must happen before anything imports mujoco.
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-from khepera_mj.scenario import (  # noqa: E402
+from khepera_mj.scenario import (
     Scenario,
     ScenarioError,
     builtin_names,

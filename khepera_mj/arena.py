@@ -150,7 +150,9 @@ class MazeArena(composer.Arena):
 
         self.top_camera_fovy_deg = 45.0
         half_extent = max(height / 2, width / 2 * 3 / 4) + 0.25
-        self.top_camera_height_m = half_extent / math.tan(math.radians(self.top_camera_fovy_deg) / 2)
+        self.top_camera_height_m = half_extent / math.tan(
+            math.radians(self.top_camera_fovy_deg) / 2
+        )
         self.top_camera = root.worldbody.add(
             "camera",
             name="top_down",

@@ -126,7 +126,8 @@ def _progress(total_s: float, label: str, disable: bool):
         unit="sim s",
         desc=label,
         disable=disable,
-        bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.1f}/{total:.0f} sim s [{elapsed}<{remaining}]",
+        bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.1f}/{total:.0f} sim s "
+        "[{elapsed}<{remaining}]",
         file=sys.stderr,
     )
 
@@ -271,10 +272,22 @@ def cmd_compare(args: argparse.Namespace) -> int:
 
 def format_table(rows: Sequence[dict[str, Any]]) -> str:
     """A plain-text table of the comparison rows (the paper's section VI, measured)."""
-    header = ("scenario", "tracker", "avoider", "goal", "time s", "hits", "track mm", "xtrack mm",
-              "dV/dt", "avoid s", "clear mm")
+    header = (
+        "scenario",
+        "tracker",
+        "avoider",
+        "goal",
+        "time s",
+        "hits",
+        "track mm",
+        "xtrack mm",
+        "dV/dt",
+        "avoid s",
+        "clear mm",
+    )
     lines = [" | ".join(header), " | ".join("-" * len(h) for h in header)]
     for r in rows:
+
         def fmt(value, scale=1.0, digits=1):
             return "-" if value is None else f"{value * scale:.{digits}f}"
 
@@ -332,8 +345,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--tracker", choices=TRACKERS)
     p.add_argument("--avoider", choices=AVOIDERS)
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a scenario value, e.g. --set navigator.speed=0.2")
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a scenario value, e.g. --set navigator.speed=0.2",
+    )
     p.add_argument("--video", metavar="MP4")
     p.add_argument("--figure", metavar="PNG")
     p.add_argument("--metrics", metavar="JSON")
@@ -341,10 +359,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--width", type=int, default=640)
     p.add_argument("--height", type=int, default=480)
     p.add_argument("--fps", type=int, default=30)
-    p.add_argument("--video-speed", type=float, default=2.0,
-                   help="simulated seconds per video second (default 2)")
-    p.add_argument("--quality", action="store_true",
-                   help="shadows and reflections (about 5x slower software rendering)")
+    p.add_argument(
+        "--video-speed",
+        type=float,
+        default=2.0,
+        help="simulated seconds per video second (default 2)",
+    )
+    p.add_argument(
+        "--quality",
+        action="store_true",
+        help="shadows and reflections (about 5x slower software rendering)",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_run)
 

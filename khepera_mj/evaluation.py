@@ -102,8 +102,9 @@ def evaluate(
             used for progress bars and video frames.
         **task_kwargs: Passed on to :class:`NavigationTask`.
     """
-    env = load(scenario, tracker=tracker, avoider=avoider, seed=seed, overrides=overrides,
-               **task_kwargs)
+    env = load(
+        scenario, tracker=tracker, avoider=avoider, seed=seed, overrides=overrides, **task_kwargs
+    )
     task: NavigationTask = env.task
     start = time.perf_counter()
     timestep = env.reset()
@@ -152,7 +153,11 @@ def compute_metrics(
     mode = series["mode"]
     dt = task.control_timestep
     tracking = mode == Mode.TRACKING
-    point_error = np.hypot(pose[:, 0] - series["reference"][:, 0], pose[:, 1] - series["reference"][:, 1]) if len(t) else np.zeros(0)
+    point_error = (
+        np.hypot(pose[:, 0] - series["reference"][:, 0], pose[:, 1] - series["reference"][:, 1])
+        if len(t)
+        else np.zeros(0)
+    )
     path = task.trajectory.polyline(step_m=0.005)
     cross = _distance_to_polyline(pose[:, :2], path) if len(t) else np.zeros(0)
     steps = np.linalg.norm(np.diff(pose[:, :2], axis=0), axis=1) if len(t) > 1 else np.zeros(0)
@@ -161,7 +166,9 @@ def compute_metrics(
     slip = series["slip"]
     finite_slip = slip[np.isfinite(slip)] if len(t) else np.zeros(0)
     switches = int(np.count_nonzero(np.diff(mode) != 0)) if len(t) > 1 else 0
-    goal_error = float(np.hypot(*(pose[-1, :2] - np.asarray(scenario.goal_xy_m)))) if len(t) else math.nan
+    goal_error = (
+        float(np.hypot(*(pose[-1, :2] - np.asarray(scenario.goal_xy_m)))) if len(t) else math.nan
+    )
     drift = (
         float(np.hypot(*(series["pose_estimate"][-1, :2] - pose[-1, :2]))) if len(t) else math.nan
     )
@@ -204,6 +211,8 @@ def _distance_to_polyline(points: np.ndarray, polyline: np.ndarray) -> np.ndarra
     out = np.empty(len(points))
     for start in range(0, len(points), 256):
         chunk = points[start : start + 256]
-        d = np.hypot(chunk[:, None, 0] - polyline[None, :, 0], chunk[:, None, 1] - polyline[None, :, 1])
+        d = np.hypot(
+            chunk[:, None, 0] - polyline[None, :, 0], chunk[:, None, 1] - polyline[None, :, 1]
+        )
         out[start : start + 256] = d.min(axis=1)
     return out

@@ -13,13 +13,13 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib import patches  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib import patches
 
-from khepera_mj.navigator import Mode  # noqa: E402
-from khepera_mj.scenario import Scenario  # noqa: E402
-from planners.world import Box, Circle  # noqa: E402
+from khepera_mj.navigator import Mode
+from khepera_mj.scenario import Scenario
+from planners.world import Box, Circle
 
 KNOWN_COLOUR = "#8c5ac0"
 UNEXPECTED_COLOUR = "#3a9b4a"
@@ -89,8 +89,16 @@ def plot_plan(scenario: Scenario, plan, trajectory, path: str | Path) -> Path:
     route = trajectory.polyline(step_m=0.01)
     ax.plot(route[:, 0], route[:, 1], color="tab:red", lw=2.2, label="route (B-spline)", zorder=4)
     cps = np.asarray(plan.control_points)
-    ax.plot(cps[:, 0], cps[:, 1], "s", mfc="none", color="tab:green", ms=5,
-            label=f"{len(cps)} control points", zorder=5)
+    ax.plot(
+        cps[:, 0],
+        cps[:, 1],
+        "s",
+        mfc="none",
+        color="tab:green",
+        ms=5,
+        label=f"{len(cps)} control points",
+        zorder=5,
+    )
     ax.set_title(
         f"{scenario.name}: route {plan.length_m:.2f} m, "
         f"{plan.ratio:.3f} x the shortest ({plan.optimal_length_m:.2f} m)"
@@ -171,7 +179,10 @@ def _segments(flags: np.ndarray) -> list[tuple[slice, bool]]:
     edges = np.flatnonzero(np.diff(flags.astype(int))) + 1
     starts = np.concatenate(([0], edges))
     ends = np.concatenate((edges, [len(flags)]))
-    return [(slice(s, min(e + 1, len(flags))), bool(flags[s])) for s, e in zip(starts, ends, strict=True)]
+    return [
+        (slice(s, min(e + 1, len(flags))), bool(flags[s]))
+        for s, e in zip(starts, ends, strict=True)
+    ]
 
 
 def _shade(ax, t: np.ndarray, mode: np.ndarray) -> None:
@@ -191,7 +202,9 @@ def plot_comparison(rows: Sequence[dict], path: str | Path) -> Path:
         values = []
         for name in scenarios:
             match = [
-                r for r in rows if r["scenario"] == name and f"{r['tracker']} + {r['avoider']}" == pair
+                r
+                for r in rows
+                if r["scenario"] == name and f"{r['tracker']} + {r['avoider']}" == pair
             ]
             value = match[0]["travel_time_s"] if match else None
             values.append(np.nan if value is None else value)

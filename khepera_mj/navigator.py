@@ -170,9 +170,7 @@ class Navigator:
         self.params = params or DecisionParams()
         self._angles = self.layout.angles_rad
         self._path = trajectory.polyline(step_m=0.01)
-        self._path_s = np.concatenate(
-            ([0.0], np.cumsum(np.hypot(*np.diff(self._path, axis=0).T)))
-        )
+        self._path_s = np.concatenate(([0.0], np.cumsum(np.hypot(*np.diff(self._path, axis=0).T))))
         self.reset()
 
     def reset(self) -> None:
@@ -327,7 +325,9 @@ class Navigator:
         candidates = np.arange(s_wait, s_end + 1e-9, 0.05)
         near = _near(memory, xy, p.rejoin_max_distance_m + p.rejoin_window_m + margin)
         for s in candidates:
-            point = np.asarray(self._path[np.searchsorted(self._path_s, s).clip(0, len(self._path) - 1)])
+            point = np.asarray(
+                self._path[np.searchsorted(self._path_s, s).clip(0, len(self._path) - 1)]
+            )
             if np.hypot(*(point - xy)) > p.rejoin_max_distance_m:
                 continue
             window = self._path_between(s, min(s + p.rejoin_window_m, traj.length_m))

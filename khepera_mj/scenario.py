@@ -343,7 +343,9 @@ def _navigator(value: Any, where: str) -> NavigatorSection:
     default = NavigatorSection()
     speed = _number(table.get("speed", default.speed_mps), f"{where}.speed", positive=True)
     if speed > 0.8:
-        raise _fail(f"{where}.speed", "a reference speed <= 0.8 m/s (the Khepera's top speed)", speed)
+        raise _fail(
+            f"{where}.speed", "a reference speed <= 0.8 m/s (the Khepera's top speed)", speed
+        )
     return NavigatorSection(
         tracker=_string(table.get("tracker", default.tracker), f"{where}.tracker", TRACKERS),
         avoider=_string(table.get("avoider", default.avoider), f"{where}.avoider", AVOIDERS),
@@ -361,7 +363,9 @@ def _physics(value: Any, where: str) -> PhysicsSection:
     _check_keys(table, where, ("friction", "time_limit"))
     default = PhysicsSection()
     return PhysicsSection(
-        friction=_number(table.get("friction", default.friction), f"{where}.friction", positive=True),
+        friction=_number(
+            table.get("friction", default.friction), f"{where}.friction", positive=True
+        ),
         time_limit_s=_number(
             table.get("time_limit", default.time_limit_s), f"{where}.time_limit", positive=True
         ),
@@ -389,11 +393,15 @@ def check_geometry(scenario: Scenario) -> None:
     everything = WorldMap(
         width, height, scenario.known + tuple(u.shape for u in scenario.unexpected)
     )
-    for label, xy in (("start.pose", scenario.start_pose[:2]), ("goal.position", scenario.goal_xy_m)):
+    for label, xy in (
+        ("start.pose", scenario.start_pose[:2]),
+        ("goal.position", scenario.goal_xy_m),
+    ):
         x, y = xy
         if not (0.0 < x < width and 0.0 < y < height):
             raise ScenarioError(
-                f"{src}: {label}: ({x:g}, {y:g}) is outside the arena [0, {width:g}] x [0, {height:g}]"
+                f"{src}: {label}: ({x:g}, {y:g}) is outside the arena "
+                f"[0, {width:g}] x [0, {height:g}]"
             )
         blocking = everything.first_blocking(xy, ROBOT_RADIUS_M)
         if blocking is not None:
@@ -477,7 +485,12 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
 
 
 _OVERRIDE_SECTIONS = {
-    "planner": {"nodes": "nodes", "seed": "seed", "clearance": "clearance_m", "shortcut": "shortcut"},
+    "planner": {
+        "nodes": "nodes",
+        "seed": "seed",
+        "clearance": "clearance_m",
+        "shortcut": "shortcut",
+    },
     "navigator": {
         "tracker": "tracker",
         "avoider": "avoider",

@@ -344,7 +344,9 @@ class NavigationTask(composer.Task):
         """Distance (m) from the robot's body to the nearest obstacle or wall surface."""
         xy = pose[None, :2]
         clearance = float(self._obstacle_map.clearance(xy)[0])
-        for (body, _, _), radius in zip(self._arena.moving_bodies, self._moving_radius, strict=True):
+        for (body, _, _), radius in zip(
+            self._arena.moving_bodies, self._moving_radius, strict=True
+        ):
             centre = physics.bind(body).mocap_pos[:2]
             clearance = min(clearance, float(np.hypot(*(pose[:2] - centre))) - radius)
         return clearance - self._robot.body_radius_m
@@ -356,7 +358,9 @@ class NavigationTask(composer.Task):
 
     def should_terminate_episode(self, physics) -> bool:
         pose = self._robot.get_pose(physics)
-        return bool(np.hypot(*(pose[:2] - self.scenario.goal_xy_m)) < self.scenario.goal_tolerance_m)
+        return bool(
+            np.hypot(*(pose[:2] - self.scenario.goal_xy_m)) < self.scenario.goal_tolerance_m
+        )
 
     def get_discount(self, physics) -> float:
         return 0.0 if self.should_terminate_episode(physics) else 1.0

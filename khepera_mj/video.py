@@ -48,7 +48,9 @@ class EpisodeVideo:
         if camera not in CAMERAS:
             raise ValueError(f"camera: expected one of {', '.join(CAMERAS)}, got {camera!r}")
         if width < 16 or height < 16 or width % 2 or height % 2:
-            raise ValueError(f"video size: expected even width and height >= 16, got {width}x{height}")
+            raise ValueError(
+                f"video size: expected even width and height >= 16, got {width}x{height}"
+            )
         if fps <= 0 or speed <= 0:
             raise ValueError(f"fps and speed: expected > 0, got fps={fps!r}, speed={speed!r}")
         ensure_egl()
@@ -66,7 +68,9 @@ class EpisodeVideo:
         self._renderer = mujoco.Renderer(model, height, width)
         self._data = physics.data.ptr
         self._camera = (
-            "top_down" if camera == "top" else self._task.robot.mjcf_model.find("camera", "chase_camera").full_identifier
+            "top_down"
+            if camera == "top"
+            else self._task.robot.mjcf_model.find("camera", "chase_camera").full_identifier
         )
         self._overlays = overlays and camera == "top"
         self._width, self._height = width, height
@@ -117,7 +121,13 @@ class EpisodeVideo:
             text = f"t = {time_s:5.1f} s   {Mode(self._task_mode()).name.lower()}"
             for colour, thickness in (((0, 0, 0), 3), ((255, 255, 255), 1)):
                 cv2.putText(
-                    frame, text, (10, 22), cv2.FONT_HERSHEY_SIMPLEX, 0.6, colour, thickness,
+                    frame,
+                    text,
+                    (10, 22),
+                    cv2.FONT_HERSHEY_SIMPLEX,
+                    0.6,
+                    colour,
+                    thickness,
                     cv2.LINE_AA,
                 )
         self._writer.add_image(frame)

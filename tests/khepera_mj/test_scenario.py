@@ -1,0 +1,161 @@
+"""The scenario file format: built-ins load, bad input fails with one line naming file and key."""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+
+import pytest
+
+from khepera_mj.scenario import (
+    ScenarioError,
+    apply_overrides,
+    builtin_names,
+    load_scenario,
+    parse_override,
+    parse_scenario,
+    to_toml_data,
+)
+
+MINIMAL = """
+name = "mine"
+[arena]
+size = [2.0, 1.5]
+[[known]]
+box = [0.8, 0.0, 0.9, 1.0]
+[[unexpected]]
+circle = [1.4, 0.75, 0.05]
+[start]
+pose = [0.2, 0.2, 0.0]
+[goal]
+position = [1.7, 0.3]
+"""
+
+
+def write(tmp_path: Path, text: str) -> Path:
+    path = tmp_path / "scenario.toml"
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+def test_builtins_are_the_papers_scenarios():
+    assert set(builtin_names()) >= {
+        "paper-tracking",
+        "paper-s1",
+        "paper-s2",
+        "paper-s3",
+        "paper-s4",
+    }
+    for name in builtin_names():
+        scenario = load_scenario(name)
+        assert scenario.name == name
+        assert scenario.source == f"builtin:{name}"
+
+
+def test_paper_frame_mapping_at_5_mm_per_unit():
+    s1 = load_scenario("paper-s1")
+    assert s1.arena_size_m == (4.0, 4.0)
+    assert s1.start_pose[:2] == pytest.approx((50 * 0.005, 750 * 0.005))
+    assert s1.goal_xy_m == pytest.approx((600 * 0.005, 160 * 0.005))
+    s2 = load_scenario("paper-s2")
+    assert s2.start_pose[:2] == pytest.approx(s1.goal_xy_m)
+    assert s2.goal_xy_m == pytest.approx(s1.start_pose[:2])
+    s3 = load_scenario("paper-s3")
+    assert s3.start_pose[:2] == pytest.approx((75.12 * 0.005, 732 * 0.005))
+    assert s3.goal_xy_m == pytest.approx((678.6 * 0.005, 101 * 0.005))
+    s4 = load_scenario("paper-s4")
+    moving = [u for u in s4.unexpected if u.moving is not None]
+    assert len(moving) == 1 and moving[0].moving.speed_mps == pytest.approx(0.3)
+    assert not load_scenario("paper-tracking").unexpected
+
+
+def test_user_file_defaults(tmp_path):
+    scenario = load_scenario(write(tmp_path, MINIMAL))
+    assert scenario.arena_size_m == (2.0, 1.5)
+    assert scenario.goal_tolerance_m == 0.05
+    assert scenario.navigator.tracker == "smc"
+    assert scenario.planner.nodes == 9
+    assert len(scenario.known) == 1 and len(scenario.unexpected) == 1
+
+
+def test_round_trip_through_toml_data(tmp_path):
+    scenario = load_scenario("paper-s4")
+    again = parse_scenario(to_toml_data(scenario), scenario.source)
+    assert again == scenario
+
+
+@pytest.mark.parametrize(
+    ("edit", "fragment"),
+    [
+        (lambda t: t + "\ncolour = 'red'\n", "colour: unknown key"),
+        (
+            lambda t: t.replace("size = [2.0, 1.5]", "size = [2.0]"),
+            "arena.size: expected a list of 2",
+        ),
+        (lambda t: t.replace("size = [2.0, 1.5]", 'size = ["a", 1.0]'), "arena.size[0]"),
+        (lambda t: t.replace("box = [0.8", "boks = [0.8"), "known[0].boks: unknown key"),
+        (lambda t: t.replace("pose = [0.2, 0.2, 0.0]", "pose = [0.85, 0.5, 0.0]"), "start.pose"),
+        (
+            lambda t: t.replace("position = [1.7, 0.3]", "position = [2.5, 0.3]"),
+            "outside the arena",
+        ),
+        (lambda t: t + "\n[navigator]\ntracker = 'pid'\n", "navigator.tracker: expected one of"),
+        (lambda t: t + "\n[navigator]\nspeed = -1.0\n", "navigator.speed"),
+        (lambda t: t + "\n[physics]\nfriction = 0\n", "physics.friction"),
+        (lambda t: t + "\n[planner]\nnodes = 2.5\n", "planner.nodes: expected an integer"),
+        (lambda t: t.replace('name = "mine"', ""), "name: missing"),
+        (
+            lambda t: t.replace(
+                "circle = [1.4, 0.75, 0.05]",
+                "circle = [1.4, 0.75, 0.05]\n"
+                "moving = { path = [[1.4, 0.5], [1.4, 2.0]], speed = 0.3 }",
+            ),
+            "moving.path[1]",
+        ),
+        (lambda t: t.replace("[arena]", "[arena"), "invalid TOML"),
+    ],
+)
+def test_bad_input_names_file_and_key(tmp_path, edit, fragment):
+    path = write(tmp_path, edit(MINIMAL))
+    with pytest.raises(ScenarioError) as info:
+        load_scenario(path)
+    message = str(info.value)
+    assert "\n" not in message
+    assert str(path) in message
+    assert fragment in message
+
+
+def test_start_inside_known_obstacle_names_it(tmp_path):
+    text = MINIMAL.replace(
+        "box = [0.8, 0.0, 0.9, 1.0]", "box = [0.8, 0.0, 0.9, 1.0]\nname = 'wall'"
+    )
+    text = text.replace("pose = [0.2, 0.2, 0.0]", "pose = [0.75, 0.5, 0.0]")
+    with pytest.raises(ScenarioError, match=r"start\.pose.*known\[0\].*'wall'"):
+        load_scenario(write(tmp_path, text))
+
+
+def test_unknown_builtin_lists_the_builtins():
+    with pytest.raises(ScenarioError, match="paper-s1"):
+        load_scenario("paper-s9")
+
+
+def test_overrides_are_validated():
+    scenario = load_scenario("paper-s1")
+    changed = apply_overrides(scenario, dict([parse_override("navigator.speed=0.2")]))
+    assert changed.navigator.speed_mps == 0.2
+    assert apply_overrides(scenario, {"navigator.tracker": "fuzzy"}).navigator.tracker == "fuzzy"
+    with pytest.raises(ScenarioError, match=r"unknown key"):
+        parse_override("navigator.colour=red")
+    with pytest.raises(ScenarioError, match=r"navigator\.tracker"):
+        apply_overrides(scenario, dict([parse_override("navigator.tracker=pid")]))
+    with pytest.raises(ScenarioError, match=r"expected section\.key=value"):
+        parse_override("navigator.speed")
+
+
+def test_builtin_files_are_valid_toml_with_descriptions():
+    from importlib import resources
+
+    for name in builtin_names():
+        text = (resources.files("khepera_mj") / "scenarios" / f"{name}.toml").read_text()
+        data = tomllib.loads(text)
+        assert data["description"]
