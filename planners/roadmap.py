@@ -486,23 +486,38 @@ def plan(
     waypoints = np.empty((0, 2))
     if params.shortcut:
         for slack in (params.hug_slack_m, params.hug_slack_m / 3.0, params.hug_slack_m / 10.0):
-            try:
-                hug = tangent_path(world, start, goal, margin + slack)
-            except NoPathError:
-                notes.append(f"no shortest path at margin + {slack:.4f} m")
-                continue
-            waypoints = _hug_points(hug, params, slack)
-            if not world.segments_free(waypoints[:-1], waypoints[1:], margin + _EDGE_EPS_M).all():
-                notes.append(f"hugged polyline at slack {slack:.4f} m not free")
-                continue
-            fit = _fit_spline(world, waypoints, margin, params)
+            # Cheap first: the optimum's own discs grown by the slack; else the exact optimum
+            # of the map inflated by margin + slack.
+            for source in ("offset", "exact"):
+                if source == "offset":
+                    hug = optimum.offset(slack)
+                else:
+                    try:
+                        hug = tangent_path(world, start, goal, margin + slack)
+                    except NoPathError:
+                        hug = None
+                if hug is None:
+                    continue
+                points = _hug_points(hug, params, slack)
+                if not world.segments_free(points[:-1], points[1:], margin + _EDGE_EPS_M).all():
+                    continue
+                fit = _fit_spline(world, points, margin, params)
+                if fit is not None:
+                    waypoints = points
+                    method = "visibility"
+                    what = (
+                        "the optimum's discs grown by"
+                        if source == "offset"
+                        else "the shortest path of the map inflated by"
+                    )
+                    notes.append(
+                        f"shortcut: route replaced by {what} {slack:.4f} m, "
+                        f"{len(points)} control points along it"
+                    )
+                    break
             if fit is not None:
-                method = "visibility"
-                notes.append(
-                    f"shortcut: route replaced by the shortest path at margin {margin:.3f} + "
-                    f"{slack:.4f} m, {len(waypoints)} control points along it"
-                )
                 break
+            notes.append(f"shortcut at slack {slack:.4f} m failed")
         if fit is None and roadmap.route:
             waypoints = _at_least_four(
                 _taut(world, roadmap.nodes[list(roadmap.route)], margin + _EDGE_EPS_M)

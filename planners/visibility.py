@@ -73,6 +73,55 @@ class TangentPath:
         keep[-1] = True
         return out[keep]
 
+    def offset(self, slack_m: float) -> TangentPath | None:
+        """The same sequence of wrapped discs, each grown by ``slack_m``, re-tangented.
+
+        Every arc keeps its disc and turning direction; the connecting segments are recomputed
+        as the directed tangents between the grown discs, and a disc the new path no longer
+        wraps is dropped. The result is not collision-checked. None if two consecutive grown
+        discs admit no such tangent.
+        """
+        discs = [(p[1], p[2] + slack_m, 1.0 if p[4] > 0 else -1.0, abs(p[4])) for p in self.pieces
+                 if p[0] == "arc"]  # fmt: skip
+        for _ in range(len(discs) + 1):
+            # Signed radius rho = sigma * r: travel direction d, left normal n, the tangent point
+            # on a disc is c - rho n; consecutive discs need (c_b - c_a) . n = rho_b - rho_a.
+            chain = [(self.start_xy, 0.0)] + [(c, s * r) for c, r, s, _ in discs]
+            chain.append((self.goal_xy, 0.0))
+            lines = []
+            for (ca, ra), (cb, rb) in itertools.pairwise(chain):
+                dv = cb - ca
+                dist = float(np.hypot(*dv))
+                if dist <= 1e-12:
+                    return None
+                k = (rb - ra) / dist
+                if abs(k) >= 1.0:
+                    return None
+                e = dv / dist
+                n = k * e + math.sqrt(1.0 - k * k) * np.array([-e[1], e[0]])
+                lines.append((ca - ra * n, cb - rb * n))
+            pieces: list[tuple] = []
+            drop = None
+            for i, (c, r, s, old) in enumerate(discs):
+                a = lines[i][1] - c
+                b = lines[i + 1][0] - c
+                dth = math.atan2(b[1], b[0]) - math.atan2(a[1], a[0])
+                dth = s * (math.remainder(s * dth, _TWO_PI) % _TWO_PI)
+                if abs(dth) > old + math.pi:  # the wrap turned negative: disc not touched
+                    drop = i
+                    break
+                pieces.append(("line", lines[i][0], lines[i][1]))
+                pieces.append(("arc", c, r, math.atan2(a[1], a[0]), dth))
+            if drop is not None:
+                del discs[drop]
+                continue
+            pieces.append(("line", lines[-1][0], lines[-1][1]))
+            length = 0.0
+            for p in pieces:
+                length += float(np.hypot(*(p[2] - p[1]))) if p[0] == "line" else p[2] * abs(p[4])
+            return TangentPath(length, tuple(pieces), self.start_xy, self.goal_xy)
+        return None  # pragma: no cover
+
 
 def _discs(world: WorldMap, margin_m: float):
     """Centres (C, 2), radii (C,), sector start and width (rad) of the inflated map's discs."""
@@ -331,7 +380,17 @@ def tangent_path(
                 dth += _TWO_PI
             if sigma < 0 and dth > 0.0:
                 dth -= _TWO_PI
-            if abs(dth) > 1e-12:
+            if abs(dth) <= 1e-12:
+                continue
+            last = pieces[-1] if pieces else None
+            if (
+                last is not None
+                and last[0] == "arc"
+                and np.array_equal(last[1], c[disc])
+                and (last[4] * dth > 0.0)
+            ):
+                pieces[-1] = ("arc", last[1], last[2], last[3], last[4] + dth)
+            else:
                 pieces.append(("arc", c[disc].copy(), float(r[disc]), th0, dth))
         else:
             pieces.append(("line", xy_of(u).copy(), xy_of(v).copy()))

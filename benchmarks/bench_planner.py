@@ -1,0 +1,94 @@
+"""Planner benchmark: planning time and length ratio to the exact optimum, per map.
+
+Maps (fixed seeds): open clutter (20 boxes and circles in 4 m x 4 m), 7 x 7 grid mazes with
+0.5 m corridors (perfect and with loops), and the paper-like 4 m x 4 m maze. Each map is planned
+with ``repeats`` planner seeds, with and without shortcutting, default parameters otherwise.
+
+Run: ``python benchmarks/bench_planner.py`` (from the repository root). ``run()`` returns the rows
+as dicts for an all-benchmarks runner.
+"""
+
+from __future__ import annotations
+
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+if __package__ in (None, ""):
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from planners import PlannerParams, plan
+from planners.maps import MapCase, grid_maze, paper_like_maze, random_clutter
+
+
+def benchmark_maps() -> list[MapCase]:
+    """The fixed benchmark maps."""
+    cases = [random_clutter(np.random.default_rng(s), name=f"clutter-{s}") for s in range(4)]
+    cases += [grid_maze(np.random.default_rng(s), name=f"maze-{s}") for s in range(3)]
+    cases += [
+        grid_maze(np.random.default_rng(10 + s), loop_fraction=0.2, name=f"maze-loops-{s}")
+        for s in range(2)
+    ]
+    cases.append(paper_like_maze())
+    return cases
+
+
+def run(repeats: int = 7) -> list[dict]:
+    """Plan every benchmark map ``repeats`` times per setting; one row per (map, shortcut).
+
+    Row keys: map, obstacles, shortcut, median_ms, max_ms, median_ratio, max_ratio, nodes
+    (median final random-node count), control_points (median), methods (set as a string).
+    """
+    rows = []
+    for case in benchmark_maps():
+        for shortcut in (True, False):
+            params = PlannerParams(shortcut=shortcut)
+            plan(case.world, case.start_xy, case.goal_xy, params, np.random.default_rng(999))
+            times, ratios, nodes, cps, methods = [], [], [], [], set()
+            for seed in range(repeats):
+                rng = np.random.default_rng(seed)
+                t0 = time.perf_counter()
+                result = plan(case.world, case.start_xy, case.goal_xy, params, rng)
+                times.append(time.perf_counter() - t0)
+                ratios.append(result.ratio)
+                nodes.append(len(result.nodes) - 2)
+                cps.append(len(result.control_points))
+                methods.add(result.method)
+            rows.append(
+                {
+                    "map": case.name,
+                    "obstacles": len(case.world.obstacles),
+                    "shortcut": shortcut,
+                    "median_ms": 1e3 * statistics.median(times),
+                    "max_ms": 1e3 * max(times),
+                    "median_ratio": statistics.median(ratios),
+                    "max_ratio": max(ratios),
+                    "nodes": int(statistics.median(nodes)),
+                    "control_points": int(statistics.median(cps)),
+                    "methods": ",".join(sorted(methods)),
+                }
+            )
+    return rows
+
+
+def format_table(rows: list[dict]) -> str:
+    """The rows as a fixed-width text table."""
+    head = (
+        f"{'map':<14}{'obst':>5}{'shortcut':>9}{'med ms':>8}{'max ms':>8}"
+        f"{'med ratio':>10}{'max ratio':>10}{'nodes':>7}{'ctrl':>6}  method"
+    )
+    lines = [head, "-" * len(head)]
+    for r in rows:
+        lines.append(
+            f"{r['map']:<14}{r['obstacles']:>5}{'on' if r['shortcut'] else 'off':>9}"
+            f"{r['median_ms']:>8.1f}{r['max_ms']:>8.1f}{r['median_ratio']:>10.4f}"
+            f"{r['max_ratio']:>10.4f}{r['nodes']:>7}{r['control_points']:>6}  {r['methods']}"
+        )
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    print(format_table(run()))
