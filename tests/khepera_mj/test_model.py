@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import os
 import re
+from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
@@ -17,7 +18,7 @@ from dm_control import mjcf
 from khepera_mj import assets
 from khepera_mj import robot as robot_module
 from khepera_mj.demo import run_demo
-from khepera_mj.rendering import write_mp4
+from khepera_mj.rendering import RenderingError, make_renderer, write_mp4
 
 SNAKE_CASE = re.compile(r"^[a-z][a-z0-9_]*$")
 
@@ -32,6 +33,26 @@ def test_assets_find_the_model_files():
     assert assets.robot_xml_path().is_file()
     assert assets.scene_xml_path().is_file()
     assert assets.robot_xml_path().parent == assets.models_dir()
+
+
+def test_models_dir_prefers_the_packaged_copy(tmp_path, monkeypatch):
+    packaged = tmp_path / "khepera_mj"
+    (packaged / "models").mkdir(parents=True)
+    (packaged / "models" / "khepera_iv.xml").write_text("<mujoco/>")
+    monkeypatch.setattr(assets.importlib.resources, "files", lambda package: packaged)
+    assert assets.models_dir() == packaged / "models"
+    (packaged / "models" / "khepera_iv.xml").unlink()
+    assert assets.models_dir() == Path(assets.__file__).resolve().parents[1] / "models"
+
+
+def test_renderer_failure_names_the_debian_packages(scene, monkeypatch):
+    def no_gl(*args, **kwargs):
+        raise RuntimeError("no display")
+
+    monkeypatch.setattr(mujoco, "Renderer", no_gl)
+    with pytest.raises(RenderingError, match="libegl1") as info:
+        make_renderer(scene, 64, 64)
+    assert "libgl1-mesa-dri" in str(info.value)
 
 
 def _walk(element):

@@ -226,6 +226,12 @@ def test_set_pose_accepts_composers_form(build_world):
     robot.shift_pose(physics, position=[0.1, 0.0, 0.0])
     physics.forward()
     np.testing.assert_allclose(robot.get_pose(physics)[:2], [0.6, 0.25], atol=1e-9)
+    robot.shift_pose(physics, quaternion=[math.cos(-0.15), 0.0, 0.0, math.sin(-0.15)])
+    physics.forward()
+    np.testing.assert_allclose(robot.get_pose(physics), [0.6, 0.25, math.pi - 0.3], atol=1e-9)
+    position, quaternion = robot.get_pose_3d(physics)
+    np.testing.assert_allclose(position, [0.6, 0.25, 0.0], atol=1e-9)
+    assert np.linalg.norm(quaternion) == pytest.approx(1.0)
 
 
 def test_set_pose_needs_a_free_joint():
