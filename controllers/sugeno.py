@@ -52,9 +52,13 @@ class MembershipFunction(ABC):
 
     peak: float
 
-    @abstractmethod
     def scalar(self, x: float) -> float:
         """Membership of one float."""
+        return self._fast(x)
+
+    @abstractmethod
+    def _closure(self):
+        """A pure-Python function of one float with the breakpoints bound as locals (fast)."""
 
     @abstractmethod
     def _array(self, x: np.ndarray) -> np.ndarray: ...
@@ -82,13 +86,17 @@ class Triangle(MembershipFunction):
         object.__setattr__(self, "peak", b)
         object.__setattr__(self, "_il", 1.0 / (b - a))
         object.__setattr__(self, "_ir", 1.0 / (c - b))
+        object.__setattr__(self, "_fast", self._closure())
 
-    def scalar(self, x: float) -> float:
-        if x <= self.a or x >= self.c:
-            return 0.0
-        if x <= self.b:
-            return (x - self.a) * self._il
-        return (self.c - x) * self._ir
+    def _closure(self):
+        def f(x: float, a=self.a, b=self.b, c=self.c, il=self._il, ir=self._ir) -> float:
+            if x <= a or x >= c:
+                return 0.0
+            if x <= b:
+                return (x - a) * il
+            return (c - x) * ir
+
+        return f
 
     def _array(self, x: np.ndarray) -> np.ndarray:
         with np.errstate(invalid="ignore"):
@@ -113,15 +121,19 @@ class Trapezoid(MembershipFunction):
         object.__setattr__(self, "peak", 0.5 * (b + c))
         object.__setattr__(self, "_il", 1.0 / (b - a))
         object.__setattr__(self, "_ir", 1.0 / (d - c))
+        object.__setattr__(self, "_fast", self._closure())
 
-    def scalar(self, x: float) -> float:
-        if x <= self.a or x >= self.d:
-            return 0.0
-        if x < self.b:
-            return (x - self.a) * self._il
-        if x <= self.c:
-            return 1.0
-        return (self.d - x) * self._ir
+    def _closure(self):
+        def f(x: float, a=self.a, b=self.b, c=self.c, d=self.d, il=self._il, ir=self._ir):
+            if x <= a or x >= d:
+                return 0.0
+            if x < b:
+                return (x - a) * il
+            if x <= c:
+                return 1.0
+            return (d - x) * ir
+
+        return f
 
     def _array(self, x: np.ndarray) -> np.ndarray:
         with np.errstate(invalid="ignore"):
@@ -147,13 +159,17 @@ class LeftShoulder(MembershipFunction):
             raise ValueError(f"LeftShoulder needs a < b, got a={a}, b={b}")
         object.__setattr__(self, "peak", a)
         object.__setattr__(self, "_i", 1.0 / (b - a))
+        object.__setattr__(self, "_fast", self._closure())
 
-    def scalar(self, x: float) -> float:
-        if x <= self.a:
-            return 1.0
-        if x >= self.b:
-            return 0.0
-        return (self.b - x) * self._i
+    def _closure(self):
+        def f(x: float, a=self.a, b=self.b, i=self._i) -> float:
+            if x <= a:
+                return 1.0
+            if x >= b:
+                return 0.0
+            return (b - x) * i
+
+        return f
 
     def _array(self, x: np.ndarray) -> np.ndarray:
         with np.errstate(invalid="ignore"):
@@ -177,13 +193,17 @@ class RightShoulder(MembershipFunction):
             raise ValueError(f"RightShoulder needs a < b, got a={a}, b={b}")
         object.__setattr__(self, "peak", b)
         object.__setattr__(self, "_i", 1.0 / (b - a))
+        object.__setattr__(self, "_fast", self._closure())
 
-    def scalar(self, x: float) -> float:
-        if x >= self.b:
-            return 1.0
-        if x <= self.a:
-            return 0.0
-        return (x - self.a) * self._i
+    def _closure(self):
+        def f(x: float, a=self.a, b=self.b, i=self._i) -> float:
+            if x >= b:
+                return 1.0
+            if x <= a:
+                return 0.0
+            return (x - a) * i
+
+        return f
 
     def _array(self, x: np.ndarray) -> np.ndarray:
         with np.errstate(invalid="ignore"):
@@ -284,9 +304,12 @@ class SugenoSystem:
             int(np.prod(shape[i + 1 :], dtype=np.int64)) for i in range(len(shape))
         )
         self._scalar_mfs = [
-            tuple((i, mf.scalar) for i, mf in enumerate(self.membership[n].values()))
+            tuple((i, mf._fast) for i, mf in enumerate(self.membership[n].values()))
             for n in self.input_names
         ]
+        # The common case (two inputs, complete tables) has an unrolled path.
+        self._two_dense = len(shape) == 2 and self._dense
+        self._use_min = and_op == "min"
         self._array_mfs = [tuple(self.membership[n].values()) for n in self.input_names]
 
     def _cells(
@@ -358,6 +381,8 @@ class SugenoSystem:
         Returns:
             ``{output name: value}``.
         """
+        if self._two_dense and len(inputs) == 2:
+            return self._evaluate_two(inputs[0], inputs[1])
         if len(inputs) != len(self._scalar_mfs):
             raise ValueError(f"expected {len(self._scalar_mfs)} inputs, got {len(inputs)}")
         active = []
@@ -373,27 +398,14 @@ class SugenoSystem:
             active.append(act)
         n_out = len(self.output_names)
         num = [0.0] * n_out
-        rows = self._rows
-        use_min = self.and_op == "min"
+        use_min = self._use_min
         if self._dense:
             den = 0.0
-            if len(active) == 2:
-                stride = self._strides[0]
-                a1 = active[1]
-                for i, m0 in active[0]:
-                    base = i * stride
-                    for j, m1 in a1:
-                        w = (m0 if m0 < m1 else m1) if use_min else m0 * m1
-                        row = rows[base + j]
-                        den += w
-                        for k in range(n_out):
-                            num[k] += w * row[k]
-            else:
-                for combo in itertools.product(*active):
-                    w, row = self._weight_row(combo, use_min)
-                    den += w
-                    for k in range(n_out):
-                        num[k] += w * row[k]
+            for combo in itertools.product(*active):
+                w, row = self._weight_row(combo, use_min)
+                den += w
+                for k in range(n_out):
+                    num[k] += w * row[k]
             if den == 0.0:
                 return dict(self.fallback)
             return {o: num[k] / den for k, o in enumerate(self.output_names)}
@@ -409,6 +421,48 @@ class SugenoSystem:
             o: (num[k] / dens[k] if dens[k] != 0.0 else self.fallback[o])
             for k, o in enumerate(self.output_names)
         }
+
+    def _evaluate_two(self, x0, x1) -> dict[str, float]:
+        x0 = float(x0)
+        x1 = float(x1)
+        if x0 != x0 or x1 != x1:
+            raise ValueError("fuzzy inputs must not be NaN")
+        mfs0, mfs1 = self._scalar_mfs
+        act1 = [(j, mu) for j, f in mfs1 if (mu := f(x1)) > 0.0]
+        rows = self._rows
+        stride = self._strides[0]
+        use_min = self._use_min
+        den = 0.0
+        if len(self.output_names) == 2:
+            n0 = n1 = 0.0
+            for i, f in mfs0:
+                m0 = f(x0)
+                if m0 > 0.0:
+                    base = i * stride
+                    for j, m1 in act1:
+                        w = (m0 if m0 < m1 else m1) if use_min else m0 * m1
+                        r = rows[base + j]
+                        den += w
+                        n0 += w * r[0]
+                        n1 += w * r[1]
+            if den == 0.0:
+                return dict(self.fallback)
+            o0, o1 = self.output_names
+            return {o0: n0 / den, o1: n1 / den}
+        num = [0.0] * len(self.output_names)
+        for i, f in mfs0:
+            m0 = f(x0)
+            if m0 > 0.0:
+                base = i * stride
+                for j, m1 in act1:
+                    w = (m0 if m0 < m1 else m1) if use_min else m0 * m1
+                    r = rows[base + j]
+                    den += w
+                    for k, c in enumerate(r):
+                        num[k] += w * c
+        if den == 0.0:
+            return dict(self.fallback)
+        return {o: num[k] / den for k, o in enumerate(self.output_names)}
 
     def _weight_row(self, combo, use_min: bool):
         flat = 0

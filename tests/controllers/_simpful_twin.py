@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import contextlib
+import io
 import re
 
 from controllers.sugeno import LeftShoulder, RightShoulder, SugenoSystem, Trapezoid, Triangle
@@ -47,7 +49,8 @@ def simpful_twin(system: SugenoSystem):
     for out in system.output_names:
         for terms, label in system.consequents[out].items():
             crisp = _crisp_name(out, label)
-            fs.set_crisp_output_value(crisp, system.consequent_value(out, terms))
+            with contextlib.redirect_stdout(io.StringIO()):  # simpful prints the model type
+                fs.set_crisp_output_value(crisp, system.consequent_value(out, terms))
             clauses = " AND ".join(
                 f"({n} IS {t})" for n, t in zip(system.input_names, terms, strict=True)
             )

@@ -174,3 +174,39 @@ def test_batch_equals_scalar_on_the_controllers_rule_bases(and_op):
     system = _controller_systems(and_op)["table I"][0]
     out = system.evaluate_batch(np.full((3, 4), 0.02), 0.1)
     assert out["v"].shape == (3, 4)
+
+
+@pytest.mark.parametrize("and_op", ["min", "prod"])
+def test_three_inputs_and_sparse_tables_match_a_direct_computation(and_op):
+    terms = {
+        "N": LeftShoulder(-1.0, 1.0),
+        "Z": Triangle(-1.0, 0.0, 1.0),
+        "P": RightShoulder(-1.0, 1.0),
+    }
+    inputs = {"a": terms, "b": terms, "c": terms}
+    labels = ("N", "Z", "P")
+    rng = np.random.default_rng(12)
+    values = {f"c{k}": float(v) for k, v in enumerate(rng.uniform(-1, 1, 27))}
+    dense = {}
+    sparse = {}
+    for k, key in enumerate((x, y, z) for x in labels for y in labels for z in labels):
+        dense[key] = f"c{k}"
+        if k % 3:
+            sparse[key] = f"c{k}"
+    system = SugenoSystem(
+        inputs, {"y": dense, "s": sparse}, {"y": values, "s": values}, and_op=and_op
+    )
+    conj = min if and_op == "min" else (lambda *m: float(np.prod(m)))
+    xs = rng.uniform(-1.5, 1.5, (300, 3))
+    batch = system.evaluate_batch(xs[:, 0], xs[:, 1], xs[:, 2])
+    for n, x in enumerate(xs):
+        out = system.evaluate(*x)
+        for name, table in (("y", dense), ("s", sparse)):
+            num = den = 0.0
+            for key, label in table.items():
+                w = conj(*(terms[t](float(v)) for t, v in zip(key, x, strict=True)))
+                num += w * values[label]
+                den += w
+            expected = num / den if den > 0.0 else 0.0
+            assert out[name] == pytest.approx(expected, abs=1e-12)
+            assert batch[name][n] == pytest.approx(expected, abs=1e-12)
