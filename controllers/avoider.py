@@ -44,12 +44,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from controllers.kinematics import (
-    KHEPERA_MAX_WHEEL_SPEED_MPS,
-    KHEPERA_WHEEL_BASE_M,
-    saturate_wheel_speeds,
-    wrap_angle,
-)
+from controllers.kinematics import KHEPERA_MAX_WHEEL_SPEED_MPS, saturate_wheel_speeds, wrap_angle
 from controllers.rules import TABLES_III_IV, rule_tables
 from controllers.sugeno import (
     LeftShoulder,
@@ -101,8 +96,6 @@ class FuzzyAvoiderParams:
         cruise_mps: Straight-ahead speed when no obstacle is seen, m/s.
         tie_break_rad: Half-width of the dead-ahead cone where the tie-break applies, rad.
         and_op: ``"min"`` or ``"prod"``.
-        wheel_base_m: Wheel separation L, m (recorded for completeness; the outputs are wheel
-            speeds already).
         max_wheel_speed_mps: Wheel speed limit, m/s.
     """
 
@@ -117,7 +110,6 @@ class FuzzyAvoiderParams:
     cruise_mps: float = 0.12
     tie_break_rad: float = math.radians(15.0)
     and_op: str = "min"
-    wheel_base_m: float = KHEPERA_WHEEL_BASE_M
     max_wheel_speed_mps: float = KHEPERA_MAX_WHEEL_SPEED_MPS
 
     def __post_init__(self) -> None:
@@ -131,7 +123,6 @@ class FuzzyAvoiderParams:
             "big_mps",
             "very_big_mps",
             "cruise_mps",
-            "wheel_base_m",
             "max_wheel_speed_mps",
         ):
             value = getattr(self, name)

@@ -53,16 +53,28 @@ class KanayamaParams:
                 raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
 
 
+@dataclass(frozen=True)
+class KanayamaDiagnostics:
+    """Internals of the last call: posture error x_e, y_e (m), a_e (rad) of eq. 6, and the
+    commanded v (m/s), w (rad/s) before wheel saturation."""
+
+    x_e: float
+    y_e: float
+    a_e: float
+    v: float
+    w: float
+
+
 class KanayamaTracker:
     """Kanayama tracker; memoryless, same call shape as the other trackers.
 
     Attributes:
-        last: ``(x_e, y_e, a_e, v, w)`` of the last call, or None.
+        last: ``KanayamaDiagnostics`` of the last call, or None.
     """
 
     def __init__(self, params: KanayamaParams | None = None) -> None:
         self.params = params if params is not None else KanayamaParams()
-        self.last: tuple[float, float, float, float, float] | None = None
+        self.last: KanayamaDiagnostics | None = None
 
     def reset(self) -> None:
         """Forget the last call's diagnostics."""
@@ -77,7 +89,7 @@ class KanayamaTracker:
         v_r = float(reference.v_mps)
         v = v_r * math.cos(a_e) + p.kx_1ps * x_e
         w = float(reference.w_radps) + v_r * (p.ky_1pm2 * y_e + p.kth_1pm * math.sin(a_e))
-        self.last = (x_e, y_e, a_e, v, w)
+        self.last = KanayamaDiagnostics(x_e, y_e, a_e, v, w)
         return saturate_wheel_speeds(
             wheel_speeds_from_unicycle(v, w, p.wheel_base_m), p.max_wheel_speed_mps
         )

@@ -29,8 +29,9 @@ Departures from the paper (the default; ``literal_paper=True`` restores eq. 17 a
 4. Not in the paper: where ``1 + (k0 v_r / D) x_e`` would drop below ``min_divisor`` (the robot
    far ahead of the reference, x_e < 0), it is held at ``min_divisor``: the exact law is
    singular there and would reverse the sign of the heading correction. It is inactive
-   whenever ``x_e >= -(1 - min_divisor) D / (k0 v_r)`` (|x_e| < 33 mm at the default gains and
-   0.15 m/s) and s1 brings x_e there within a few tenths of a second.
+   whenever ``x_e >= -(1 - min_divisor) D / (k0 v_r)`` (the robot less than 33 mm ahead of
+   the reference at the default gains and 0.15 m/s), and s1 brings x_e there within a few
+   tenths of a second.
 5. Eq. 13 compares ``s / xi`` with 1 without an absolute value; the saturation used is the
    usual ``clip(s / phi, -1, 1)``. Eq. 15's extra ``cos(a_e)`` / ``sin(a_e)`` factors on the
    reaching terms are not used by eq. 17 and are not used here either.

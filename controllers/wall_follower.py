@@ -26,6 +26,16 @@ about +-45 deg wide (the decision module's choice; the Khepera's IR sensors sit 
 where beta is the angle of the heading towards the wall, so dF carries the heading error and
 the Near/Far blend of dF damps the approach; the equilibrium sits inside the lateral band.
 
+One departure (``lateral_block_ratio``, default 2; ``math.inf`` restores the paper). Table II
+has no rule that turns away from a too-close wall while the front is clear (cell dF Far /
+dL Near is ``Z_w``): a robot angled towards the wall closes in until the front sector sees it,
+and with the Khepera's eight IR bearings that came too late at corners (contact with a 0.3 m
+box in the kinematic test). The table is therefore fed ``dF = min(d_front, 2 dL)``: an obstacle
+on the followed side at dL also counts as blocking the way at 2 dL, so a Near lateral distance
+makes dF partly Near and the cell (Near, Near) = ``-B_w`` turns away. At the band's equilibrium
+(dL about 0.05 m, 2 dL about 0.10 m) this blends with the real dF and leaves the straight-wall
+behaviour nearly unchanged.
+
 Membership functions (the paper's Figs. 21-22 are lost; REFERENCE.md proposes dL_min about
 0.04 m, dL_max about 0.08 m, dF_min about 0.08 m):
 
@@ -33,10 +43,14 @@ Membership functions (the paper's Figs. 21-22 are lost; REFERENCE.md proposes dL
   ``Far = RightShoulder(dl_mid, dl_max)``, ``dl_mid = (dl_min + dl_max) / 2``; defaults
   ``dl_min = 0.04 m``, ``dl_max = 0.08 m``.
 - dF: ``Near = LeftShoulder(df_min, df_max)``, ``Far = RightShoulder(df_min, df_max)``;
-  defaults ``df_min = 0.08 m``, ``df_max = 0.16 m``.
+  defaults ``df_min = 0.06 m``, ``df_max = 0.16 m``.
 
 Singletons (Figs. 23-24 lost): ``Z_v = 0``, ``S_v = 0.05 m/s``, ``B_v = 0.12 m/s`` (avoidance
-cruise), ``Z_w = 0``, ``B_w = 1.5 rad/s`` (turning radius B_v / B_w = 8 cm at full turn).
+cruise), ``Z_w = 0``, ``B_w = 1.0 rad/s``: the full-turn radius B_v / B_w = 12 cm matches the
+path round an outer corner at the band (body radius 7 cm + about 5 cm). A kinematic sweep
+(B_w 1-2 rad/s, dL_min 0.03-0.04 m, dL_max 0.08-0.10 m, dF_min 0.06-0.08 m, dF_max
+0.16-0.20 m) gave the largest corner clearance with these values, with either a dense ring of
+rangefinders or the Khepera's eight IR bearings.
 """
 
 from __future__ import annotations
@@ -68,6 +82,8 @@ class WallFollowerParams:
         small_v_mps: Singleton S_v, m/s (Z_v is 0).
         big_v_mps: Singleton B_v, m/s.
         big_w_radps: Singleton B_w, rad/s (Z_w is 0).
+        lateral_block_ratio: The table's dF is ``min(d_front, ratio * dL)`` (beyond the
+            paper; ``math.inf`` feeds the raw d_front as the paper does), dimensionless.
         and_op: ``"min"`` or ``"prod"``.
         wheel_base_m: Wheel separation L, m.
         max_wheel_speed_mps: Wheel speed limit, m/s.
@@ -75,11 +91,12 @@ class WallFollowerParams:
 
     dl_min_m: float = 0.04
     dl_max_m: float = 0.08
-    df_min_m: float = 0.08
+    df_min_m: float = 0.06
     df_max_m: float = 0.16
     small_v_mps: float = 0.05
     big_v_mps: float = 0.12
-    big_w_radps: float = 1.5
+    big_w_radps: float = 1.0
+    lateral_block_ratio: float = 2.0
     and_op: str = "min"
     wheel_base_m: float = KHEPERA_WHEEL_BASE_M
     max_wheel_speed_mps: float = KHEPERA_MAX_WHEEL_SPEED_MPS
@@ -106,6 +123,11 @@ class WallFollowerParams:
         if not self.small_v_mps < self.big_v_mps:
             raise ValueError(
                 f"small_v_mps must be < big_v_mps, got {self.small_v_mps}, {self.big_v_mps}"
+            )
+        if not (self.lateral_block_ratio > 0.0):
+            raise ValueError(
+                f"lateral_block_ratio must be > 0 (math.inf to disable), got "
+                f"{self.lateral_block_ratio!r}"
             )
         if self.and_op not in ("min", "prod"):
             raise ValueError(f"and_op must be 'min' or 'prod', got {self.and_op!r}")
@@ -139,8 +161,9 @@ def table_ii_system(params: WallFollowerParams) -> SugenoSystem:
 
 @dataclass(frozen=True)
 class WallFollowerDiagnostics:
-    """Internals of the last call: followed side (+1 left, -1 right), dL and dF (m), and the
-    commanded v (m/s) and w (rad/s, counter-clockwise positive) before wheel saturation."""
+    """Internals of the last call: followed side (+1 left, -1 right), dL and the table's dF
+    (after ``lateral_block_ratio``), m, and the commanded v (m/s) and w (rad/s,
+    counter-clockwise positive) before wheel saturation."""
 
     side: int
     d_lateral_m: float
@@ -195,10 +218,12 @@ class FuzzyWallFollower:
                 WheelSpeeds(p.big_v_mps, p.big_v_mps), p.max_wheel_speed_mps
             )
         d_lat = view.d_left_m if self.side > 0 else view.d_right_m
-        out = self.system.evaluate(view.d_front_m, d_lat)
+        # Beyond the paper: the followed side also blocks the way ahead (see the module doc).
+        d_front = min(view.d_front_m, p.lateral_block_ratio * d_lat)
+        out = self.system.evaluate(d_front, d_lat)
         v = out["v"]
         w = self.side * out["w"]
-        self.last = WallFollowerDiagnostics(self.side, d_lat, view.d_front_m, v, w)
+        self.last = WallFollowerDiagnostics(self.side, d_lat, d_front, v, w)
         return saturate_wheel_speeds(
             wheel_speeds_from_unicycle(v, w, p.wheel_base_m), p.max_wheel_speed_mps
         )

@@ -176,12 +176,15 @@ def sector_view(
     radius_m: float = KHEPERA_BODY_RADIUS_M,
     prefer_side: int = 0,
     n_rays: int = 72,
+    bearings_deg: Sequence[float] | None = None,
+    front_half_deg: float = 45.0,
 ) -> ObstacleView:
     """An idealised decision-module summary of walls (segments) and point obstacles.
 
-    A fan of ``n_rays`` rays over the full circle (like a dense ring of rangefinders) measures
-    the free distance from the body's edge; ``d_front`` is the smallest over bearings within
-    +-45 deg, ``d_left`` over 45..135 deg, ``d_right`` over -135..-45 deg, inf beyond
+    A fan of ``n_rays`` rays over the full circle (like a dense ring of rangefinders), or rays
+    at ``bearings_deg`` only, measures the free distance from the body's edge; with
+    ``h = front_half_deg``, ``d_front`` is the smallest over bearings within +-h, ``d_left``
+    over h..180-h, ``d_right`` over -(180-h)..-h (sectors include their edges), inf beyond
     ``sensing_range_m``. Point obstacles are seen exactly (their distance and bearing).
     ``obstacle_xy_m`` is the nearest seen point (ray hit or point obstacle).
     """
@@ -189,7 +192,10 @@ def sector_view(
     origin = np.array([x, y])
     hits: list[tuple[float, float, np.ndarray]] = []  # (free distance, bearing, world point)
     if segments:
-        bearings = np.linspace(-math.pi, math.pi, n_rays, endpoint=False)
+        if bearings_deg is None:
+            bearings = np.linspace(-math.pi, math.pi, n_rays, endpoint=False)
+        else:
+            bearings = np.radians(np.asarray(bearings_deg, dtype=float))
         dirs = np.stack([np.cos(a + bearings), np.sin(a + bearings)], axis=1)
         ranges = _ray_distances(origin, dirs, segments)
         for bearing, d, r in zip(bearings, dirs, ranges, strict=True):
@@ -205,16 +211,16 @@ def sector_view(
         return ObstacleView(prefer_side=prefer_side)
 
     def sector(lo: float, hi: float) -> float:
-        vals = [max(h[0], 0.0) for h in hits if lo <= h[1] <= hi]
+        vals = [max(h[0], 0.0) for h in hits if lo - 1e-9 <= h[1] <= hi + 1e-9]
         return min(vals) if vals else math.inf
 
-    q = math.pi / 4.0
+    q = math.radians(front_half_deg)
     nearest = min(hits, key=lambda h: h[0])
     return ObstacleView(
         obstacle_xy_m=(float(nearest[2][0]), float(nearest[2][1])),
         d_front_m=sector(-q, q),
-        d_left_m=sector(q, 3 * q),
-        d_right_m=sector(-3 * q, -q),
+        d_left_m=sector(q, math.pi - q),
+        d_right_m=sector(-math.pi + q, -q),
         prefer_side=prefer_side,
     )
 

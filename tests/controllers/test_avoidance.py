@@ -109,13 +109,19 @@ def _box(x0, y0, x1, y1):
     return [((x0, y0), (x1, y0)), ((x1, y0), (x1, y1)), ((x1, y1), (x0, y1)), ((x0, y1), (x0, y0))]
 
 
-def _follow(segments, pose0, duration_s, prefer_side=0):
-    follower = FuzzyWallFollower()
+# The Khepera IV's eight IR bearings (deg), for a sparse-ring variant of the world.
+KHEPERA_IR_DEG = (0, 45, 90, 135, 180, -135, -90, -45)
+
+
+def _follow(segments, pose0, duration_s, prefer_side=0, params=None, bearings_deg=None):
+    follower = FuzzyWallFollower(params)
     poses, _, _ = run_obstacle_controller(
         follower,
         pose0,
         duration_s,
-        lambda p: sector_view(p, segments=segments, prefer_side=prefer_side),
+        lambda p: sector_view(
+            p, segments=segments, prefer_side=prefer_side, bearings_deg=bearings_deg
+        ),
     )
     gap = np.array([distance_to_segments(p[:2], segments) for p in poses]) - R
     return follower, poses, gap
@@ -177,13 +183,57 @@ def test_wall_follower_side_convention():
     f.reset()
     f((0, 0, 0), ObstacleView(obstacle_xy_m=(0.1, -0.1), d_right_m=0.05), 0.02)
     assert f.side == -1
-    # Front clear, followed wall Medium: turn towards it (here to the right, w < 0).
-    ws = f((0, 0, 0), ObstacleView(d_right_m=0.5 * (p.dl_min_m + p.dl_max_m)), 0.02)
+    # Table II as printed (raw d_front): front clear, followed wall Medium -> +B_w, i.e. towards
+    # the followed side (here the right, w < 0).
+    mid = 0.5 * (p.dl_min_m + p.dl_max_m)
+    literal = FuzzyWallFollower(WallFollowerParams(lateral_block_ratio=math.inf))
+    literal.side = -1
+    ws = literal((0, 0, 0), ObstacleView(d_right_m=mid), 0.02)
     assert ws.left_mps > ws.right_mps
-    assert f.last.w == pytest.approx(-p.big_w_radps)
+    assert literal.last.w == pytest.approx(-p.big_w_radps)
+    # The default also counts the side wall as blocking the way at 2 dL (here dF = 0.12 m:
+    # Near 0.4 -> Z_w, Far 0.6 -> B_w).
+    f((0, 0, 0), ObstacleView(d_right_m=mid), 0.02)
+    assert f.last.d_front_m == pytest.approx(2.0 * mid)
+    mu_far = (2.0 * mid - p.df_min_m) / (p.df_max_m - p.df_min_m)
+    assert f.last.w == pytest.approx(-mu_far * p.big_w_radps)
     # Nothing seen and no side yet: straight on.
     f.reset()
     assert f((0, 0, 0), ObstacleView(), 0.02) == WheelSpeeds(p.big_v_mps, p.big_v_mps)
     assert f.side == 0
     with pytest.raises(ValueError, match="dl_min_m"):
         WallFollowerParams(dl_min_m=0.1, dl_max_m=0.05)
+
+
+@pytest.mark.parametrize(
+    ("name", "segments", "pose0", "duration_s"),
+    [
+        ("straight wall", [((-1.0, 0.2), (4.0, 0.2))], (0.0, 0.0, 0.0), 25.0),
+        ("0.7 m box", _box(0.0, 0.15, 0.7, 0.85), (0.1, 0.0, 0.0), 40.0),
+        ("0.3 m box", _box(0.0, 0.15, 0.3, 0.45), (0.1, 0.0, 0.0), 40.0),
+        ("inner corner", [((-1.0, 0.2), (1.0, 0.2)), ((1.0, 0.2), (1.0, -2.0))], (0, 0, 0), 25.0),
+    ],
+)
+def test_wall_follower_with_the_khepera_eight_ir_bearings(name, segments, pose0, duration_s):
+    _, poses, gap = _follow(segments, pose0, duration_s, bearings_deg=KHEPERA_IR_DEG)
+    assert gap.min() > 0.02, name
+    path = np.sum(np.hypot(*np.diff(poses[:, :2], axis=0).T))
+    assert path > 0.05 * duration_s  # it keeps moving (>= 5 cm/s on average)
+    if name == "straight wall":
+        p = WallFollowerParams()
+        settled = gap[np.arange(len(gap)) * 0.02 > 8.0]
+        assert settled.min() >= p.dl_min_m and settled.max() <= p.dl_max_m
+
+
+def test_table_ii_with_the_raw_front_distance_touches_a_small_box():
+    # Why lateral_block_ratio exists: with the paper's raw dF and the sparse IR ring the robot
+    # cuts a corner of a 0.3 m box and touches it; the default keeps > 2 cm (test above).
+    literal = WallFollowerParams(lateral_block_ratio=math.inf)
+    _, _, gap = _follow(
+        _box(0.0, 0.15, 0.3, 0.45),
+        (0.1, 0.0, 0.0),
+        40.0,
+        params=literal,
+        bearings_deg=KHEPERA_IR_DEG,
+    )
+    assert gap.min() <= 0.0

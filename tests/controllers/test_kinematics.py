@@ -15,7 +15,7 @@ from controllers.kinematics import (
     wheel_speeds_from_unicycle,
     wrap_angle,
 )
-from controllers.types import ObstacleView, WheelSpeeds
+from controllers.types import ObstacleView, ReferenceLike, WheelSpeeds
 from tests.controllers._helpers import RefSample
 
 L = 0.1054
@@ -122,6 +122,11 @@ def test_unicycle_step_is_exact():
     ws = WheelSpeeds(0.1, 0.2)
     _, w = unicycle_from_wheel_speeds(ws, L)
     assert np.allclose(unicycle_step((0.1, 0.2, 0.3), ws, 2 * math.pi / w, L), [0.1, 0.2, 0.3])
+
+
+def test_reference_protocol_is_structural():
+    assert isinstance(RefSample(0, 0, 0, 0, 0, 0), ReferenceLike)
+    assert not isinstance((0.0, 0.0, 0.0), ReferenceLike)
 
 
 def test_obstacle_view_validation():
