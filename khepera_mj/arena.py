@@ -67,6 +67,7 @@ class MazeArena(composer.Arena):
         root.option.integrator = "implicitfast"
         root.option.timestep = PHYSICS_TIMESTEP_S
         root.visual.quality.shadowsize = 2048 if quality else 0
+        root.visual.quality.offsamples = 4 if quality else 0
         root.visual.map.zfar = 50.0
 
         width, height = scenario.arena_size_m

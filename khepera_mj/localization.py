@@ -14,6 +14,9 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from controllers.kinematics import unicycle_step
+from controllers.types import WheelSpeeds
+
 
 @dataclasses.dataclass(frozen=True)
 class OdometryParams:
@@ -65,23 +68,8 @@ class Odometry:
             raise RuntimeError("Odometry.update called before reset")
         d_left, d_right = (angles - self._angles) * self.params.wheel_radius_m
         self._angles = angles.copy()
-        self.pose = integrate_arc(self.pose, d_left, d_right, self.params.wheel_base_m)
+        # Eq. 1 over one encoder increment: wheel travels per unit time, held for 1 s.
+        self.pose = unicycle_step(
+            self.pose, WheelSpeeds(d_left, d_right), 1.0, self.params.wheel_base_m
+        )
         return self.pose
-
-
-def integrate_arc(
-    pose: np.ndarray, d_left_m: float, d_right_m: float, wheel_base_m: float
-) -> np.ndarray:
-    """Eq. 1 integrated exactly for wheel travels ``d_left_m``, ``d_right_m`` at constant ratio."""
-    x, y, a = pose
-    ds = 0.5 * (d_left_m + d_right_m)
-    da = (d_right_m - d_left_m) / wheel_base_m
-    if abs(da) < 1e-9:
-        x += ds * math.cos(a + 0.5 * da)
-        y += ds * math.sin(a + 0.5 * da)
-    else:
-        radius = ds / da
-        x += radius * (math.sin(a + da) - math.sin(a))
-        y -= radius * (math.cos(a + da) - math.cos(a))
-    a = (a + da + math.pi) % (2 * math.pi) - math.pi
-    return np.array([x, y, a])

@@ -30,6 +30,7 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
+from controllers.kinematics import posture_error, wrap_angle
 from controllers.types import ObstacleView, WheelSpeeds
 from planners.trajectory import ReferenceTrajectory, TrajectorySample
 from planners.world import WorldMap
@@ -70,35 +71,42 @@ class SensorLayout:
 
 @dataclasses.dataclass(frozen=True)
 class DecisionParams:
-    """Settings of the decision module.
+    """Settings of the decision module (distances in m, angles in rad, times in s).
 
     Attributes:
-        robot_radius_m: The robot's body radius (m).
-        known_tolerance_m: A hit closer than this to a known obstacle or wall is on the map (m).
+        robot_radius_m: The robot's body radius.
+        known_tolerance_m: A hit closer than this to a known obstacle or wall is on the map.
         path_margin_m: An unexpected point closer than robot radius plus this to the reference
-            path ahead blocks it (m).
-        lookahead_m: How far along the reference (m) the blocking check looks.
-        front_trigger_m: A point this close to the rim (m) within ``front_half_angle_rad``
-            triggers avoidance even when it is off the path.
-        front_half_angle_rad: Half-width of the front cone (rad).
-        memory_s: How long an unexpected point is remembered after it was last seen (s).
-        rejoin_window_m: The reference from the rejoin point on must be clear for this long (m).
-        rejoin_search_m: How far beyond the waiting point the rejoin point may be (m).
-        min_avoid_s: Shortest avoidance (s): hysteresis against chattering between modes.
-        rejoin_max_distance_m: The rejoin point must be at most this far from the robot (m).
+            path blocks it.
+        lookahead_m: How far along the reference, from the reference point, the blocking check
+            looks.
+        enter_range_m: A blocking point starts an avoidance once it is this close to the rim.
+        close_range_m: Any unexpected point this close to the rim inside the front cone starts
+            an avoidance, on the path or not.
+        front_half_angle_rad: Half-width of that front cone.
+        exit_range_m: The avoidance goes on while a remembered point is this close to the rim
+            inside the exit cone...
+        exit_half_angle_rad: ...of this half-width (a point behind the robot is no threat).
+        memory_s: How long an unexpected point is remembered after it was last seen (the IR
+            ring has 45 deg gaps between its rays, so an obstacle beside the robot can hide).
+        min_avoid_s: Shortest avoidance: hysteresis against chattering between modes.
+        rejoin_window_m: The reference from the rejoin point on must be clear for this long.
+        rejoin_search_m: How far beyond the nearest point the rejoin point may be.
     """
 
     robot_radius_m: float = 0.07
     known_tolerance_m: float = 0.03
-    path_margin_m: float = 0.06
-    lookahead_m: float = 0.45
-    front_trigger_m: float = 0.06
-    front_half_angle_rad: float = math.radians(50.0)
-    memory_s: float = 4.0
-    rejoin_window_m: float = 0.35
-    rejoin_search_m: float = 1.5
-    min_avoid_s: float = 0.6
-    rejoin_max_distance_m: float = 0.45
+    path_margin_m: float = 0.05
+    lookahead_m: float = 0.35
+    enter_range_m: float = 0.20
+    close_range_m: float = 0.05
+    front_half_angle_rad: float = math.radians(60.0)
+    exit_range_m: float = 0.15
+    exit_half_angle_rad: float = math.radians(80.0)
+    memory_s: float = 2.0
+    min_avoid_s: float = 0.3
+    rejoin_window_m: float = 0.25
+    rejoin_search_m: float = 1.0
 
     def __post_init__(self) -> None:
         for field in dataclasses.fields(self):
@@ -107,6 +115,8 @@ class DecisionParams:
                 raise ValueError(f"{field.name}: expected a finite number >= 0, got {value!r}")
         if self.robot_radius_m <= 0:
             raise ValueError(f"robot_radius_m: expected > 0, got {self.robot_radius_m!r}")
+        if self.front_half_angle_rad > math.pi or self.exit_half_angle_rad > math.pi:
+            raise ValueError("front_half_angle_rad, exit_half_angle_rad: expected <= pi")
 
 
 Controller = Callable[..., WheelSpeeds]
@@ -193,7 +203,7 @@ class Navigator:
     def hit_points(self, pose: Sequence[float], ranges_m: np.ndarray) -> np.ndarray:
         """World-frame points (N, 2) of the finite readings (IR first, then ultrasonic)."""
         ranges = np.asarray(ranges_m, dtype=float)
-        finite = np.isfinite(ranges)
+        finite = _usable(ranges)
         x, y, a = pose
         bearing = a + self._angles[finite]
         reach = self.layout.rim_radius_m + ranges[finite]
@@ -258,47 +268,36 @@ class Navigator:
 
         s_now = self.trajectory.sample(self.reference_time_s).s_m
         margin = p.robot_radius_m + p.path_margin_m
-        obstacle = _nearest(memory, xy)
+        rim_distance, bearing = self._polar(pose, memory)
 
         if np.hypot(*(xy - self.goal_xy_m)) < self.goal_tolerance_m:
             self._set_mode(Mode.ARRIVED)
         elif self.mode == Mode.TRACKING:
-            ahead = self._path_between(s_now, s_now + p.lookahead_m)
-            threat = self._blocked(ahead, _near(seen, xy, p.lookahead_m), margin)
-            if not threat and obstacle is not None:
-                rel = obstacle - xy
-                bearing = _wrap(math.atan2(rel[1], rel[0]) - pose[2])
-                close = np.hypot(*rel) - p.robot_radius_m < p.front_trigger_m
-                threat = close and abs(bearing) < p.front_half_angle_rad
-            if threat:
+            if self._threat(memory, rim_distance, bearing, s_now, margin):
                 self._set_mode(Mode.AVOIDING)
                 self._avoid_since_s = time_s
         elif self.mode == Mode.AVOIDING and time_s - self._avoid_since_s >= p.min_avoid_s:
-            s_rejoin = self._rejoin_point(xy, s_now, memory, margin)
-            if s_rejoin is not None:
-                self.reference_time_s = self.trajectory.time_at_arclength(s_rejoin)
+            in_way = (rim_distance < p.exit_range_m) & (np.abs(bearing) < p.exit_half_angle_rad)
+            if not in_way.any():
+                self.reference_time_s = self.trajectory.time_at_arclength(
+                    self._rejoin_point(xy, s_now, memory, margin)
+                )
                 self._set_mode(Mode.TRACKING)
                 reset = getattr(self.tracker, "reset", None)
                 if reset is not None:
                     reset()
 
         reference = self.trajectory.sample(self.reference_time_s)
-        error = _posture_error(pose, reference)
+        error = posture_error(pose, reference)
         obstacle_xy = None
-        if self.mode == Mode.AVOIDING and obstacle is not None:
+        if self.mode == Mode.AVOIDING:
+            obstacle = memory[int(np.argmin(rim_distance))]
             view = self._view(pose, ranges_m, obstacle, s_now)
             wheels = self.avoider(pose, view, dt_s)
             obstacle_xy = view.obstacle_xy_m
         elif self.mode == Mode.ARRIVED:
             wheels = WheelSpeeds(0.0, 0.0)
         else:
-            if self.mode == Mode.AVOIDING:  # nothing remembered any more: rejoin at once
-                self.reference_time_s = self.trajectory.time_at_arclength(
-                    self.trajectory.nearest_arclength(xy, s_now)
-                )
-                self._set_mode(Mode.TRACKING)
-                reference = self.trajectory.sample(self.reference_time_s)
-                error = _posture_error(pose, reference)
             wheels = self.tracker(pose, reference, dt_s)
             self.reference_time_s += dt_s
         return NavigatorStep(
@@ -315,31 +314,37 @@ class Navigator:
             self.mode_switches += 1
             self.mode = mode
 
+    def _polar(self, pose: np.ndarray, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Distance from the rim (m) and bearing from the heading (rad) of each point."""
+        rel = points - pose[:2]
+        rim = np.hypot(rel[:, 0], rel[:, 1]) - self.params.robot_radius_m
+        bearing = wrap_angle(np.arctan2(rel[:, 1], rel[:, 0]) - pose[2])
+        return rim, np.asarray(bearing).reshape(-1)
+
+    def _threat(
+        self,
+        points: np.ndarray,
+        rim_distance: np.ndarray,
+        bearing: np.ndarray,
+        s_now: float,
+        margin: float,
+    ) -> bool:
+        """True when an unexpected point blocks the path just ahead, or is close in front."""
+        p = self.params
+        if len(points) == 0:
+            return False
+        front = np.abs(bearing) < p.front_half_angle_rad
+        if (front & (rim_distance < p.close_range_m)).any():
+            return True
+        candidates = points[front & (rim_distance < p.enter_range_m)]
+        ahead = self._path_between(s_now, s_now + p.lookahead_m)
+        return self._blocked(ahead, candidates, margin)
+
     def _rejoin_point(
         self, xy: np.ndarray, s_wait: float, memory: np.ndarray, margin: float
-    ) -> float | None:
-        """The first arc length ahead whose reference is clear and reachable in a clear line."""
-        p = self.params
-        traj = self.trajectory
-        s_end = min(s_wait + p.rejoin_search_m, traj.length_m)
-        candidates = np.arange(s_wait, s_end + 1e-9, 0.05)
-        near = _near(memory, xy, p.rejoin_max_distance_m + p.rejoin_window_m + margin)
-        for s in candidates:
-            point = np.asarray(
-                self._path[np.searchsorted(self._path_s, s).clip(0, len(self._path) - 1)]
-            )
-            if np.hypot(*(point - xy)) > p.rejoin_max_distance_m:
-                continue
-            window = self._path_between(s, min(s + p.rejoin_window_m, traj.length_m))
-            if self._blocked(window, near, margin):
-                continue
-            line = np.vstack((xy, point))
-            if self._blocked(line, near, margin):
-                continue
-            if not self.known_map.segment_free(xy, point, p.robot_radius_m):
-                continue
-            return float(s)
-        return None
+    ) -> float:
+        """Where the reference resumes: the nearest point at or ahead of where it waited."""
+        return float(self.trajectory.nearest_arclength(xy, s_wait, self.params.rejoin_search_m))
 
     def _view(
         self, pose: np.ndarray, ranges_m: np.ndarray, obstacle: np.ndarray, s_now: float
@@ -347,15 +352,16 @@ class Navigator:
         """The avoider's summary: nearest unexpected point, sector distances, preferred side."""
         ranges = np.asarray(ranges_m, dtype=float)
         points = self.hit_points(pose, ranges)
-        finite = np.isfinite(ranges)
+        finite = _usable(ranges)
         unexpected = np.zeros(len(ranges), dtype=bool)
         if len(points):
             unexpected[finite] = self.known_map.clearance(points) >= self.params.known_tolerance_m
-        angles = _wrap_array(self._angles)
+        angles = wrap_angle(self._angles)
         distances = np.where(unexpected, ranges, np.inf)
 
         def sector(lo: float, hi: float) -> float:
-            inside = (angles >= math.radians(lo)) & (angles <= math.radians(hi))
+            # Edges included: the 45 deg sensors count both as front and as side.
+            inside = (angles >= math.radians(lo) - 1e-9) & (angles <= math.radians(hi) + 1e-9)
             return float(distances[inside].min()) if inside.any() else math.inf
 
         # The side to pass on: towards where the reference continues beyond the obstacle.
@@ -367,11 +373,17 @@ class Navigator:
         prefer = 1 if cross > 1e-9 else (-1 if cross < -1e-9 else 0)
         return ObstacleView(
             obstacle_xy_m=(float(obstacle[0]), float(obstacle[1])),
-            d_front_m=sector(-30.0, 30.0),
-            d_left_m=sector(30.0, 150.0),
-            d_right_m=sector(-150.0, -30.0),
+            d_front_m=sector(-45.0, 45.0),
+            d_left_m=sector(45.0, 150.0),
+            d_right_m=sector(-150.0, -45.0),
             prefer_side=prefer,
         )
+
+
+def _usable(ranges: np.ndarray) -> np.ndarray:
+    """Readings that place a point: finite and positive (the ultrasonic driver reports 0 for
+    "something nearer than 0.25 m", which says nothing about where; the IR sensors cover it)."""
+    return np.isfinite(ranges) & (ranges > 0.0)
 
 
 def _nearest(points: np.ndarray, xy: np.ndarray) -> np.ndarray | None:
@@ -397,18 +409,3 @@ def _min_distance_to_polyline(points: np.ndarray, polyline: np.ndarray) -> float
     t = np.clip((ap * ab).sum(axis=2) / denom, 0.0, 1.0)
     closest = a + t[..., None] * ab
     return float(np.hypot(*(points[:, None, :] - closest).transpose(2, 0, 1)).min())
-
-
-def _wrap(angle: float) -> float:
-    return (angle + math.pi) % (2 * math.pi) - math.pi
-
-
-def _wrap_array(angles: np.ndarray) -> np.ndarray:
-    return (angles + np.pi) % (2 * np.pi) - np.pi
-
-
-def _posture_error(pose: np.ndarray, ref: TrajectorySample) -> tuple[float, float, float]:
-    """Eq. 6: the reference posture in the robot frame."""
-    dx, dy = ref.x_m - pose[0], ref.y_m - pose[1]
-    c, s = math.cos(pose[2]), math.sin(pose[2])
-    return (c * dx + s * dy, -s * dx + c * dy, _wrap(ref.heading_rad - pose[2]))

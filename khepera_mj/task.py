@@ -30,7 +30,7 @@ from controllers.wall_follower import FuzzyWallFollower
 from khepera_mj.arena import PHYSICS_TIMESTEP_S, MazeArena
 from khepera_mj.localization import Odometry, OdometryParams
 from khepera_mj.navigator import DecisionParams, Mode, Navigator, SensorLayout
-from khepera_mj.robot import KheperaIV
+from khepera_mj.robot import IR_ANGLES_RAD, US_ANGLES_RAD, KheperaIV
 from khepera_mj.scenario import Scenario
 from planners.roadmap import Plan, PlannerParams, plan
 from planners.trajectory import ReferenceTrajectory
@@ -242,7 +242,11 @@ class NavigationTask(composer.Task):
             self._avoider,
             self.scenario.goal_xy_m,
             self.scenario.goal_tolerance_m,
-            layout=SensorLayout(),
+            layout=SensorLayout(
+                ir_angles_rad=IR_ANGLES_RAD,
+                us_angles_rad=US_ANGLES_RAD,
+                rim_radius_m=self._robot.body_radius_m,
+            ),
             params=self._decision,
         )
         angles, _ = self._robot.read_encoders(physics)

@@ -15,7 +15,7 @@ import cv2
 import numpy as np
 
 from khepera_mj.navigator import Mode
-from khepera_mj.rendering import ensure_egl, open_video_writer
+from khepera_mj.rendering import make_renderer, open_video_writer
 
 CAMERAS = ("top", "chase")
 
@@ -53,7 +53,6 @@ class EpisodeVideo:
             )
         if fps <= 0 or speed <= 0:
             raise ValueError(f"fps and speed: expected > 0, got fps={fps!r}, speed={speed!r}")
-        ensure_egl()
         import mujoco
 
         self._env = env
@@ -62,10 +61,9 @@ class EpisodeVideo:
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._partial = self.path.with_name(f".{self.path.stem}.partial{self.path.suffix}")
-        model = physics.model.ptr
-        model.vis.global_.offwidth = max(model.vis.global_.offwidth, width)
-        model.vis.global_.offheight = max(model.vis.global_.offheight, height)
-        self._renderer = mujoco.Renderer(model, height, width)
+        self._renderer = make_renderer(physics.model.ptr, height, width)
+        self._options = mujoco.MjvOption()
+        self._options.flags[mujoco.mjtVisFlag.mjVIS_RANGEFINDER] = False  # no sensor rays
         self._data = physics.data.ptr
         self._camera = (
             "top_down"
@@ -112,7 +110,7 @@ class EpisodeVideo:
         return int(navigator.mode) if navigator is not None else 0
 
     def _capture(self, time_s: float) -> None:
-        self._renderer.update_scene(self._data, camera=self._camera)
+        self._renderer.update_scene(self._data, camera=self._camera, scene_option=self._options)
         frame = self._renderer.render()
         if self._overlays:
             self._draw_new_trace()
