@@ -138,7 +138,7 @@ class MazeArena(composer.Arena):
                     root.worldbody, f"unexpected_{i}", item.shape, half_h, UNEXPECTED_RGBA
                 )
             else:
-                cx, cy = _centre(item.shape)
+                cx, cy = shape_centre(item.shape)
                 body = root.worldbody.add(
                     "body", name=f"moving_{i}", mocap=True, pos=(cx, cy, half_h)
                 )
@@ -204,7 +204,8 @@ class MazeArena(composer.Arena):
             physics.bind(body).mocap_pos[:2] = (x, y)
 
 
-def _centre(shape: Box | Circle) -> tuple[float, float]:
+def shape_centre(shape: Box | Circle) -> tuple[float, float]:
+    """Centre (m) of a box or circle footprint."""
     if isinstance(shape, Box):
         return (shape.x_min_m + shape.x_max_m) / 2, (shape.y_min_m + shape.y_max_m) / 2
     return shape.x_m, shape.y_m

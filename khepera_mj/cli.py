@@ -26,7 +26,10 @@ from typing import Any
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 
-class UsageError(Exception):
+from khepera_mj.errors import UserInputError
+
+
+class UsageError(UserInputError):
     """Bad input from the command line: reported in one line, exit status 2."""
 
 
@@ -394,12 +397,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``khepera-mj`` console script; returns the exit status."""
     parser = build_parser()
     args = parser.parse_args(argv)
-    from khepera_mj.scenario import ScenarioError
     from planners.errors import PlanningError
 
     try:
         return args.func(args)
-    except (UsageError, ScenarioError, PlanningError) as err:
+    except (UserInputError, PlanningError) as err:
         print(f"khepera-mj: error: {err}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -21,6 +21,8 @@ from khepera_mj.navigator import Mode
 from khepera_mj.scenario import Scenario, apply_overrides, load_scenario
 from khepera_mj.task import NavigationTask, StepRecord
 
+MIN_ROLLING_SPEED_MPS = 0.02
+
 
 def _resolve(scenario: Scenario | str | Path, overrides: Mapping[str, Any] | None) -> Scenario:
     resolved = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
@@ -117,7 +119,7 @@ def evaluate(
             on_step(env, float(env.physics.data.time))
     wall = time.perf_counter() - start
     series = records_to_series(task.records)
-    reached = bool(task.should_terminate_episode(env.physics))
+    reached = task.goal_reached(env.physics)
     metrics = compute_metrics(task, series, reached, seed, wall)
     metrics["sim_steps"] = steps * task.physics_steps_per_control_step
     return EpisodeResult(metrics=metrics, series=series, task=task)
@@ -163,8 +165,11 @@ def compute_metrics(
     steps = np.linalg.norm(np.diff(pose[:, :2], axis=0), axis=1) if len(t) > 1 else np.zeros(0)
     wheel = series["wheel_speed_mps"]
     variation = float(np.abs(np.diff(wheel, axis=0)).mean() / dt) if len(t) > 1 else 0.0
+    # Slip ratios are only meaningful while the wheel rolls: below 2 cm/s rim speed the ratio
+    # divides by almost nothing.
     slip = series["slip"]
-    finite_slip = slip[np.isfinite(slip)] if len(t) else np.zeros(0)
+    rolling = np.abs(series["wheel_speed_mps"]) > MIN_ROLLING_SPEED_MPS if len(t) else slip
+    finite_slip = slip[np.isfinite(slip) & rolling] if len(t) else np.zeros(0)
     switches = int(np.count_nonzero(np.diff(mode) != 0)) if len(t) > 1 else 0
     goal_error = (
         float(np.hypot(*(pose[-1, :2] - np.asarray(scenario.goal_xy_m)))) if len(t) else math.nan
@@ -184,8 +189,8 @@ def compute_metrics(
         "localization": scenario.navigator.localization,
         "friction": scenario.physics.friction,
         "reached_goal": reached,
-        "travel_time_s": float(t[-1]) if reached and len(t) else None,
-        "episode_time_s": float(t[-1]) if len(t) else 0.0,
+        "travel_time_s": round(float(t[-1]), 6) if reached and len(t) else None,
+        "episode_time_s": round(float(t[-1]), 6) if len(t) else 0.0,
         "final_goal_distance_m": goal_error,
         "collisions": int(task.contact_events),
         "min_clearance_m": float(series["clearance_m"].min()) if len(t) else math.nan,

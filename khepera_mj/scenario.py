@@ -21,6 +21,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from khepera_mj.errors import UserInputError
 from planners.world import Box, Circle, WorldMap
 
 TRACKERS = ("smc", "fuzzy", "kanayama")
@@ -28,7 +29,7 @@ AVOIDERS = ("fuzzy", "wall-following")
 LOCALIZATIONS = ("ground-truth", "odometry")
 
 
-class ScenarioError(ValueError):
+class ScenarioError(UserInputError):
     """A scenario file or override is malformed; the message is one line naming file and key."""
 
 
@@ -87,6 +88,31 @@ class PhysicsSection:
 
 
 @dataclasses.dataclass(frozen=True)
+class DisturbanceSection:
+    """The ``[disturbances]`` table: what the robustness studies perturb (all off by default).
+
+    Attributes:
+        payload_kg: Extra mass carried on top of the robot (kg, 0 to 2: the Khepera's payload).
+        wheel_radius_error: Fractional error of the real wheel radius against the 0.021 m the
+            controllers and the odometry believe (0.02 = real wheels 2 % larger).
+        ir_noise_m: Standard deviation of Gaussian noise on every IR reading (m).
+        us_noise_m: Standard deviation of Gaussian noise on every ultrasonic reading (m).
+        dropout: Probability that a rangefinder reading is lost (reads "no echo").
+        actuator_lag_s: Time constant of a first-order lag between command and motor (s).
+        obstacle_jitter_m: Each static unexpected obstacle is moved along the planned route by
+            a uniform random distance in [-jitter, +jitter] (m), drawn from the episode seed.
+    """
+
+    payload_kg: float = 0.0
+    wheel_radius_error: float = 0.0
+    ir_noise_m: float = 0.0
+    us_noise_m: float = 0.0
+    dropout: float = 0.0
+    actuator_lag_s: float = 0.0
+    obstacle_jitter_m: float = 0.0
+
+
+@dataclasses.dataclass(frozen=True)
 class Scenario:
     """A navigation problem: arena, known and unexpected obstacles, start, goal and settings.
 
@@ -102,6 +128,7 @@ class Scenario:
         planner: Off-line phase settings.
         navigator: On-line phase settings.
         physics: Physics settings.
+        disturbances: Perturbations for robustness studies.
         source: Where the scenario came from (a path or ``builtin:NAME``), used in messages.
     """
 
@@ -116,6 +143,7 @@ class Scenario:
     planner: PlannerSection = PlannerSection()
     navigator: NavigatorSection = NavigatorSection()
     physics: PhysicsSection = PhysicsSection()
+    disturbances: DisturbanceSection = DisturbanceSection()
     source: str = "<memory>"
 
     @property
@@ -237,6 +265,7 @@ _TOP_KEYS = (
     "planner",
     "navigator",
     "physics",
+    "disturbances",
 )
 
 
@@ -304,6 +333,7 @@ def parse_scenario(data: Mapping[str, Any], source: str = "<memory>") -> Scenari
     planner = _planner(data.get("planner", {}), f"{src}: planner")
     navigator = _navigator(data.get("navigator", {}), f"{src}: navigator")
     physics = _physics(data.get("physics", {}), f"{src}: physics")
+    disturbances = _disturbances(data.get("disturbances", {}), f"{src}: disturbances")
 
     scenario = Scenario(
         name=name,
@@ -317,6 +347,7 @@ def parse_scenario(data: Mapping[str, Any], source: str = "<memory>") -> Scenari
         planner=planner,
         navigator=navigator,
         physics=physics,
+        disturbances=disturbances,
         source=src,
     )
     check_geometry(scenario)
@@ -370,6 +401,30 @@ def _physics(value: Any, where: str) -> PhysicsSection:
             table.get("time_limit", default.time_limit_s), f"{where}.time_limit", positive=True
         ),
     )
+
+
+_DISTURBANCE_KEYS = {
+    "payload": ("payload_kg", 0.0, 2.0),
+    "wheel_radius_error": ("wheel_radius_error", -0.2, 0.2),
+    "ir_noise": ("ir_noise_m", 0.0, 0.1),
+    "us_noise": ("us_noise_m", 0.0, 0.5),
+    "dropout": ("dropout", 0.0, 1.0),
+    "actuator_lag": ("actuator_lag_s", 0.0, 1.0),
+    "obstacle_jitter": ("obstacle_jitter_m", 0.0, 1.0),
+}
+
+
+def _disturbances(value: Any, where: str) -> DisturbanceSection:
+    table = _table(value, where)
+    _check_keys(table, where, tuple(_DISTURBANCE_KEYS))
+    values = {}
+    for key, (field, low, high) in _DISTURBANCE_KEYS.items():
+        if key in table:
+            number = _number(table[key], f"{where}.{key}")
+            if not low <= number <= high:
+                raise _fail(f"{where}.{key}", f"a number in [{low:g}, {high:g}]", number)
+            values[field] = number
+    return DisturbanceSection(**values)
 
 
 ROBOT_RADIUS_M = 0.07
@@ -499,6 +554,7 @@ _OVERRIDE_SECTIONS = {
     },
     "physics": {"friction": "friction", "time_limit": "time_limit_s"},
     "goal": {"tolerance": "goal_tolerance_m"},
+    "disturbances": {key: field for key, (field, _, _) in _DISTURBANCE_KEYS.items()},
 }
 
 
@@ -586,5 +642,9 @@ def to_toml_data(scenario: Scenario) -> dict[str, Any]:
         "physics": {
             "friction": scenario.physics.friction,
             "time_limit": scenario.physics.time_limit_s,
+        },
+        "disturbances": {
+            key: getattr(scenario.disturbances, field)
+            for key, (field, _, _) in _DISTURBANCE_KEYS.items()
         },
     }

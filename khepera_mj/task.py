@@ -27,14 +27,14 @@ from controllers.kinematics import posture_error, saturate_wheel_speeds
 from controllers.smc import SlidingModeTracker
 from controllers.types import WheelSpeeds
 from controllers.wall_follower import FuzzyWallFollower
-from khepera_mj.arena import PHYSICS_TIMESTEP_S, MazeArena
+from khepera_mj.arena import PHYSICS_TIMESTEP_S, MazeArena, shape_centre
 from khepera_mj.localization import Odometry, OdometryParams
 from khepera_mj.navigator import DecisionParams, Mode, Navigator, SensorLayout
-from khepera_mj.robot import IR_ANGLES_RAD, US_ANGLES_RAD, KheperaIV
+from khepera_mj.robot import IR_ANGLES_RAD, US_ANGLES_RAD, WHEEL_RADIUS_M, KheperaIV
 from khepera_mj.scenario import Scenario
 from planners.roadmap import Plan, PlannerParams, plan
 from planners.trajectory import ReferenceTrajectory
-from planners.world import WorldMap
+from planners.world import Box, Circle, WorldMap
 
 CONTROL_TIMESTEP_S = 0.02
 MAX_WHEEL_SPEED_MPS = 0.8
@@ -134,17 +134,32 @@ class NavigationTask(composer.Task):
         self.contact_penalty = float(contact_penalty)
         self._decision = decision or DecisionParams()
         self._arena = MazeArena(scenario, quality=quality_rendering)
-        self._robot = KheperaIV()
+        disturb = scenario.disturbances
+        self.believed_wheel_radius_m = WHEEL_RADIUS_M
+        self._robot = KheperaIV(wheel_radius_m=WHEEL_RADIUS_M * (1.0 + disturb.wheel_radius_error))
+        if disturb.payload_kg > 0:
+            self._robot.mjcf_model.find("body", "base").add(
+                "geom",
+                name="payload",
+                type="cylinder",
+                size=(0.045, 0.01),
+                pos=(0.0, 0.0, 0.069),
+                mass=disturb.payload_kg,
+                contype=0,
+                conaffinity=0,
+                rgba=(0.8, 0.7, 0.2, 1.0),
+            )
         self._arena.add_free_entity(self._robot)
         self._tracker = make_tracker(self.tracker_name)
         self._avoider = make_avoider(self.avoider_name)
         self.set_timesteps(control_timestep=control_timestep_s, physics_timestep=physics_timestep_s)
         self._plan_cache: tuple[Plan, ReferenceTrajectory] | None = None
-        self._obstacle_map = WorldMap(
-            scenario.arena_size_m[0],
-            scenario.arena_size_m[1],
-            scenario.known + tuple(u.shape for u in scenario.unexpected if u.moving is None),
-        )
+        self._static_unexpected = [
+            (geom, u.shape)
+            for geom, u in zip(self._arena.unexpected_geoms, scenario.unexpected, strict=True)
+            if u.moving is None
+        ]
+        self._obstacle_map = self._physical_map([shape for _, shape in self._static_unexpected])
         self._moving_radius = [
             _footprint_radius(u.shape) for u in scenario.unexpected if u.moving is not None
         ]
@@ -227,11 +242,56 @@ class NavigationTask(composer.Task):
     def task_observables(self):
         return self._task_observables
 
+    def _physical_map(self, unexpected_shapes) -> WorldMap:
+        width, height = self.scenario.arena_size_m
+        return WorldMap(width, height, self.scenario.known + tuple(unexpected_shapes))
+
+    def _place_unexpected(self, physics, random_state: np.random.RandomState) -> None:
+        """Moves each static unexpected obstacle along the route by a random distance.
+
+        The shift is uniform in ``[-obstacle_jitter_m, +obstacle_jitter_m]`` along the planned
+        path, taken from where the obstacle's centre projects onto it; a draw that would put
+        the obstacle on a known one or too near the start or goal is redrawn (up to 20 times,
+        then the obstacle stays where the scenario put it).
+        """
+        jitter = self.scenario.disturbances.obstacle_jitter_m
+        shapes = []
+        for geom, shape in self._static_unexpected:
+            placed = shape
+            if jitter > 0:
+                centre = np.array(shape_centre(shape))
+                s0 = self.trajectory.nearest_arclength(centre)
+                p0 = self.trajectory.sample_at_arclength(s0)
+                for _ in range(20):
+                    ds = random_state.uniform(-jitter, jitter)
+                    p1 = self.trajectory.sample_at_arclength(
+                        float(np.clip(s0 + ds, 0.0, self.trajectory.length_m))
+                    )
+                    candidate = _shifted(shape, p1.x_m - p0.x_m, p1.y_m - p0.y_m)
+                    if self._placement_ok(candidate):
+                        placed = candidate
+                        break
+            physics.bind(geom).pos[:2] = shape_centre(placed)
+            shapes.append(placed)
+        self._obstacle_map = self._physical_map(shapes)
+
+    def _placement_ok(self, shape) -> bool:
+        known = WorldMap(
+            self.scenario.arena_size_m[0], self.scenario.arena_size_m[1], self.scenario.known
+        )
+        cx, cy = shape_centre(shape)
+        if known.clearance(np.array([[cx, cy]]))[0] < _footprint_radius(shape):
+            return False
+        alone = WorldMap(self.scenario.arena_size_m[0], self.scenario.arena_size_m[1], (shape,))
+        ends = np.array([self.scenario.start_pose[:2], self.scenario.goal_xy_m])
+        return bool((alone.obstacle_clearance(ends) > 0.25).all())
+
     # ------------------------------------------------------------------------------------------
     # Episode.
 
     def initialize_episode(self, physics, random_state: np.random.RandomState) -> None:
         x, y, heading = self.scenario.start_pose
+        self._place_unexpected(physics, random_state)
         self._robot.set_pose(physics, x, y, heading)
         self._arena.update_moving(physics, 0.0)
         _, trajectory = self._planned()
@@ -250,7 +310,7 @@ class NavigationTask(composer.Task):
             params=self._decision,
         )
         angles, _ = self._robot.read_encoders(physics)
-        self._odometry = Odometry(OdometryParams())
+        self._odometry = Odometry(OdometryParams(wheel_radius_m=self.believed_wheel_radius_m))
         self._odometry.reset(self.scenario.start_pose, angles)
         self._reference_time_s = 0.0
         self._contact_pairs: set[tuple[int, int]] = set()
@@ -260,6 +320,7 @@ class NavigationTask(composer.Task):
         self._last_progress_s = 0.0
         self._mode = Mode.TRACKING
         self._command = WheelSpeeds(0.0, 0.0)
+        self._applied = np.zeros(2)
         self.records = []
         self._robot_geom_ids = None
 
@@ -276,9 +337,7 @@ class NavigationTask(composer.Task):
         dt = self.control_timestep
         time_s = float(physics.data.time)
         if self.autopilot:
-            ranges = np.concatenate(
-                (self._robot.read_ir(physics), self._robot.read_ultrasonic(physics))
-            )
+            ranges = self._sense(physics, random_state)
             decided = self.navigator.step(pose, ranges, time_s, dt)
             wheels = np.asarray(decided.wheels) + action
             self._mode = decided.mode
@@ -297,7 +356,29 @@ class NavigationTask(composer.Task):
         self._command = saturate_wheel_speeds(
             WheelSpeeds(float(wheels[0]), float(wheels[1])), MAX_WHEEL_SPEED_MPS
         )
-        self._robot.set_wheel_speeds(physics, *self._command)
+        # A first-order lag between command and motor (tau = actuator_lag_s), then the wheel
+        # speed the controller asked for, turned into rad/s with the radius it believes.
+        tau = self.scenario.disturbances.actuator_lag_s
+        alpha = 1.0 if tau <= 0 else dt / (tau + dt)
+        self._applied = self._applied + alpha * (np.asarray(self._command) - self._applied)
+        scale = self._robot.wheel_radius_m / self.believed_wheel_radius_m
+        self._robot.set_wheel_speeds(physics, *(self._applied * scale))
+
+    def _sense(self, physics, random_state: np.random.RandomState) -> np.ndarray:
+        """IR then ultrasonic ranges (m), with the scenario's noise and dropout applied."""
+        ir = self._robot.read_ir(physics)
+        us = self._robot.read_ultrasonic(physics)
+        d = self.scenario.disturbances
+        if d.ir_noise_m > 0 or d.us_noise_m > 0 or d.dropout > 0:
+            ir = ir + random_state.normal(0.0, d.ir_noise_m, ir.shape) if d.ir_noise_m else ir
+            us_hit = us > 0
+            if d.us_noise_m:
+                us = np.where(us_hit, us + random_state.normal(0.0, d.us_noise_m, us.shape), us)
+            ir = np.where(ir < 0, 0.0, ir)
+            if d.dropout > 0:
+                ir = np.where(random_state.uniform(size=ir.shape) < d.dropout, np.inf, ir)
+                us = np.where(random_state.uniform(size=us.shape) < d.dropout, np.inf, us)
+        return np.concatenate((ir, us))
 
     def before_substep(self, physics, action, random_state) -> None:
         if self._arena.moving_bodies:
@@ -367,7 +448,19 @@ class NavigationTask(composer.Task):
         )
 
     def get_discount(self, physics) -> float:
-        return 0.0 if self.should_terminate_episode(physics) else 1.0
+        return 0.0 if self.goal_reached(physics) else 1.0
+
+
+def _shifted(shape, dx: float, dy: float):
+    if isinstance(shape, Box):
+        return Box(
+            shape.x_min_m + dx,
+            shape.y_min_m + dy,
+            shape.x_max_m + dx,
+            shape.y_max_m + dy,
+            name=shape.name,
+        )
+    return Circle(shape.x_m + dx, shape.y_m + dy, shape.radius_m, name=shape.name)
 
 
 def _footprint_radius(shape) -> float:
