@@ -441,11 +441,16 @@ class NavigationTask(composer.Task):
         self._last_progress_s = self._progress_s
         return float(progress - self.contact_penalty * self._new_contacts)
 
-    def should_terminate_episode(self, physics) -> bool:
+    def goal_reached(self, physics) -> bool:
+        """True when the robot's real centre is within the goal tolerance."""
         pose = self._robot.get_pose(physics)
-        return bool(
-            np.hypot(*(pose[:2] - self.scenario.goal_xy_m)) < self.scenario.goal_tolerance_m
-        )
+        distance = np.hypot(*(pose[:2] - self.scenario.goal_xy_m))
+        return bool(distance < self.scenario.goal_tolerance_m)
+
+    def should_terminate_episode(self, physics) -> bool:
+        # The navigator stops where it *believes* the goal is (odometry may be wrong).
+        arrived = self.navigator is not None and self.navigator.mode == Mode.ARRIVED
+        return arrived or self.goal_reached(physics)
 
     def get_discount(self, physics) -> float:
         return 0.0 if self.goal_reached(physics) else 1.0
