@@ -46,9 +46,10 @@ from planners.world import WorldMap, require_free
 
 __all__ = ["Plan", "PlannerParams", "RoadmapEdge", "plan"]
 
-# Edges and route segments must clear the margin by this much, so that round-off in the dense
-# check of a spline lying exactly on such a segment cannot fail it.
-_EDGE_EPS_M = 1e-7
+# Round-off allowance of the final dense check: a spline lying exactly on a segment whose
+# clearance is exactly the margin (e.g. a goal placed exactly at the margin from a wall) must not
+# fail on the last bit of a float.
+_CHECK_TOL_M = 1e-9
 
 
 def _check_int(name: str, value: object, minimum: int) -> int:
@@ -209,6 +210,7 @@ class Plan:
         for u, v in self.edge_pairs.tolist():
             a, b = self.nodes[u], self.nodes[v]
             cp = a + frac * (b - a)
+            cp[-1] = b
             cp.setflags(write=False)
             out.append(RoadmapEdge(u, v, cp, float(self.graph.edges[u, v]["weight"])))
         return tuple(out)
@@ -246,7 +248,7 @@ def _sample_free(
     have = 0
     for _ in range(200):
         batch = rng.uniform(lo, hi, size=(max(2 * (count - have), 32), 2))
-        batch = batch[world.clearance(batch) >= margin + _EDGE_EPS_M]
+        batch = batch[world.clearance(batch) >= margin]
         got.append(batch[: count - have])
         have += len(got[-1])
         if have >= count:
@@ -271,7 +273,7 @@ def _build_roadmap(
     world: WorldMap, start: NDArray, goal: NDArray, random_nodes: NDArray, params: PlannerParams
 ) -> _Roadmap:
     """Steps 2-5 on the given random nodes."""
-    margin = params.margin_m + _EDGE_EPS_M
+    margin = params.margin_m
     nodes = np.vstack([start, random_nodes, goal])
     k_all = len(nodes)
     start_id, goal_id = 0, k_all - 1
@@ -281,20 +283,20 @@ def _build_roadmap(
     nbr = np.asarray(nbr).reshape(k_all, -1)
     i = np.repeat(np.arange(k_all), nbr.shape[1] - 1)
     j = nbr[:, 1:].reshape(-1)
+    mid = (i != start_id) & (i != goal_id) & (j != start_id) & (j != goal_id)
+    pairs = np.unique(np.sort(np.column_stack([i[mid], j[mid]]), axis=1), axis=0)
+    pairs = pairs[pairs[:, 0] != pairs[:, 1]]
+    candidates = len(pairs)
+    pairs = pairs[world.segments_free(nodes[pairs[:, 0]], nodes[pairs[:, 1]], margin)]
     # Step 4: start and goal try every node, nearest first, and keep their k nearest visible.
     ends = []
     for end in (start_id, goal_id):
         others = np.array([n for n in range(k_all) if n != end])
         order = others[np.argsort(np.hypot(*(nodes[others] - nodes[end]).T), kind="stable")]
+        candidates += len(order)
         ok = world.segments_free(np.repeat(nodes[end][None], len(order), 0), nodes[order], margin)
         ends.append(np.column_stack([np.full(int(min(k, ok.sum())), end), order[ok][:k]]))
-    mid = (i != start_id) & (i != goal_id) & (j != start_id) & (j != goal_id)
-    pairs = np.vstack([np.column_stack([i[mid], j[mid]]), *ends]).astype(np.intp)
-    pairs = np.unique(np.sort(pairs, axis=1), axis=0)
-    pairs = pairs[pairs[:, 0] != pairs[:, 1]]
-    candidates = len(pairs)
-    ok = world.segments_free(nodes[pairs[:, 0]], nodes[pairs[:, 1]], margin)
-    pairs = pairs[ok]
+    pairs = np.unique(np.sort(np.vstack([pairs, *ends]), axis=1), axis=0).astype(np.intp)
     lengths = np.hypot(*(nodes[pairs[:, 1]] - nodes[pairs[:, 0]]).T)
     graph = nx.Graph()
     graph.add_nodes_from((n, {"xy": (float(x), float(y))}) for n, (x, y) in enumerate(nodes))
@@ -329,7 +331,7 @@ def _fit_spline(
         spline = clamped_cubic(cp)
         u, pts = dense_samples(spline, params.check_step_m)
         clr = world.clearance(pts)
-        bad = clr < margin
+        bad = clr < margin - _CHECK_TOL_M
         if not bad.any():
             return _Fit(cp, spline, rounds, len(cp) - start_count, float(clr.min()))
         if rounds == params.max_repairs:
@@ -485,21 +487,24 @@ def plan(
     method = ""
     waypoints = np.empty((0, 2))
     if params.shortcut:
+        room = float(world.clearance(np.vstack([start, goal])).min()) - margin
         for slack in (params.hug_slack_m, params.hug_slack_m / 3.0, params.hug_slack_m / 10.0):
             # Cheap first: the optimum's own discs grown by the slack; else the exact optimum
             # of the map inflated by margin + slack.
             for source in ("offset", "exact"):
                 if source == "offset":
                     hug = optimum.offset(slack)
-                else:
+                elif slack <= room:
                     try:
                         hug = tangent_path(world, start, goal, margin + slack)
-                    except NoPathError:
+                    except PlanningError:
                         hug = None
+                else:
+                    hug = None
                 if hug is None:
                     continue
                 points = _hug_points(hug, params, slack)
-                if not world.segments_free(points[:-1], points[1:], margin + _EDGE_EPS_M).all():
+                if not world.segments_free(points[:-1], points[1:], margin).all():
                     continue
                 fit = _fit_spline(world, points, margin, params)
                 if fit is not None:
@@ -519,9 +524,7 @@ def plan(
                 break
             notes.append(f"shortcut at slack {slack:.4f} m failed")
         if fit is None and roadmap.route:
-            waypoints = _at_least_four(
-                _taut(world, roadmap.nodes[list(roadmap.route)], margin + _EDGE_EPS_M)
-            )
+            waypoints = _at_least_four(_taut(world, roadmap.nodes[list(roadmap.route)], margin))
             fit = _fit_spline(world, waypoints, margin, params)
             if fit is not None:
                 method = "roadmap-shortcut"
@@ -533,10 +536,16 @@ def plan(
             method = "paper"
             notes.append(f"step 6: route stored as {len(waypoints)} control points")
     if fit is None:
+        why = (
+            f"the roadmap did not connect start and goal with max_node_count="
+            f"{params.max_node_count} random nodes and "
+            if not roadmap.route
+            else ""
+        )
         raise NoPathError(
-            f"no curvature-continuous path cleared margin {margin:.3f} m after "
-            f"{params.max_repairs} repair rounds: raise max_repairs or node_count, or lower "
-            f"clearance_m={params.clearance_m}"
+            f"{why}no curvature-continuous path cleared margin {margin:.3f} m after "
+            f"{params.max_repairs} repair rounds: raise max_node_count (or node_count) or "
+            f"max_repairs, or lower clearance_m={params.clearance_m}"
         )
     if fit.rounds:
         notes.append(f"spline repaired: {fit.rounds} rounds inserted {fit.inserted} control points")

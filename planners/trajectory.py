@@ -222,7 +222,7 @@ class ReferenceTrajectory:
     # ------------------------------------------------------------------ geometry
     def parameter_at_arclength(self, s_m: ArrayLike) -> NDArray[np.float64]:
         """Spline parameter u (in [0, 1]) at arc length ``s_m`` (clipped to [0, length])."""
-        s = np.clip(np.asarray(s_m, dtype=np.float64), 0.0, self.length_m)
+        s = np.clip(np.asarray(s_m, dtype=np.float64), 0.0, self._u_of_s.x[-1])
         return np.clip(self._u_of_s(s), 0.0, 1.0)
 
     def positions_at_arclength(self, s_m: ArrayLike) -> NDArray[np.float64]:

@@ -76,13 +76,24 @@ class TangentPath:
     def offset(self, slack_m: float) -> TangentPath | None:
         """The same sequence of wrapped discs, each grown by ``slack_m``, re-tangented.
 
+        A disc is grown by less (half the gap) where the start or the goal is closer than
+        ``slack_m`` to it.
+
         Every arc keeps its disc and turning direction; the connecting segments are recomputed
         as the directed tangents between the grown discs, and a disc the new path no longer
         wraps is dropped. The result is not collision-checked. None if two consecutive grown
         discs admit no such tangent.
         """
-        discs = [(p[1], p[2] + slack_m, 1.0 if p[4] > 0 else -1.0, abs(p[4])) for p in self.pieces
-                 if p[0] == "arc"]  # fmt: skip
+        discs = []
+        for p in self.pieces:
+            if p[0] != "arc":
+                continue
+            c, r = p[1], p[2]
+            # Grow less where the start or the goal is closer than slack_m to the disc, so that
+            # the end points stay outside it (tangents from them exist).
+            room = min(float(np.hypot(*(self.start_xy - c))), float(np.hypot(*(self.goal_xy - c))))
+            grow = max(0.0, min(slack_m, 0.5 * (room - r)))
+            discs.append((c, r + grow, 1.0 if p[4] > 0 else -1.0, abs(p[4])))
         for _ in range(len(discs) + 1):
             # Signed radius rho = sigma * r: travel direction d, left normal n, the tangent point
             # on a disc is c - rho n; consecutive discs need (c_b - c_a) . n = rho_b - rho_a.

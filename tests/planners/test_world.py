@@ -1,0 +1,120 @@
+"""World map: obstacle validation, signed clearance, collision queries."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from planners.errors import InvalidEndpointError
+from planners.world import Box, Circle, WorldMap, require_free
+
+
+def test_box_and_circle_validate():
+    with pytest.raises(ValueError, match="x_max_m"):
+        Box(1.0, 0.0, 1.0, 1.0)
+    with pytest.raises(ValueError, match="y_max_m"):
+        Box(0.0, 2.0, 1.0, 1.0)
+    with pytest.raises(ValueError, match="radius_m"):
+        Circle(0.0, 0.0, 0.0)
+    with pytest.raises(ValueError, match="finite"):
+        Circle(math.nan, 0.0, 1.0)
+    with pytest.raises(ValueError, match="name"):
+        Box(0, 0, 1, 1, name=3)
+    with pytest.raises(ValueError, match="width_m"):
+        WorldMap(0.0, 1.0)
+    with pytest.raises(ValueError, match=r"obstacles\[0\]"):
+        WorldMap(1.0, 1.0, ("box",))
+    assert Box(0, 0, 1, 1).name == ""
+    assert WorldMap(2.0, 2.0, [Box(0, 0, 1, 1)]).obstacles == (Box(0, 0, 1, 1),)
+
+
+def test_clearance_exact_values():
+    world = WorldMap(4.0, 3.0, (Box(1.0, 1.0, 2.0, 2.0, "b"), Circle(3.0, 2.0, 0.25, "c")))
+    pts = np.array(
+        [
+            [1.5, 1.5],  # box centre: 0.5 deep
+            [0.5, 1.5],  # left of the box: 0.5 from it, 0.5 from the wall
+            [2.3, 2.4],  # off the box corner (2, 2): distance 0.5
+            [3.0, 2.5],  # 0.25 above the circle
+            [3.0, 2.0],  # circle centre
+            [-0.1, 1.0],  # outside the arena
+        ]
+    )
+    expected = [-0.5, 0.5, 0.5, 0.25, -0.25, -0.1]
+    np.testing.assert_allclose(world.clearance(pts), expected, atol=1e-12)
+    assert world.clearance(pts.reshape(2, 3, 2)).shape == (2, 3)
+
+
+def test_first_blocking_and_point_free():
+    box = Box(1.0, 1.0, 2.0, 2.0, "b")
+    world = WorldMap(4.0, 4.0, (box,))
+    assert world.first_blocking((1.5, 1.5), 0.1) is box
+    assert world.first_blocking((2.05, 1.5), 0.1) is box
+    assert world.first_blocking((5.0, 1.0), 0.1) == "arena"
+    assert world.first_blocking((0.05, 3.0), 0.1) == "arena"
+    assert world.first_blocking((3.0, 3.0), 0.1) is None
+    assert world.point_free((3.0, 3.0), 0.1)
+    assert not world.point_free((2.05, 1.5), 0.1)
+
+
+def test_require_free_messages():
+    world = WorldMap(4.0, 4.0, (Box(1.0, 1.0, 2.0, 2.0, "pillar"),))
+    with pytest.raises(InvalidEndpointError, match=r"start \(1\.500, 1\.500\).*pillar"):
+        require_free(world, "start", (1.5, 1.5), 0.12)
+    with pytest.raises(InvalidEndpointError, match=r"goal \(5\.000, 1\.000\).*outside the arena"):
+        require_free(world, "goal", (5.0, 1.0), 0.12)
+    with pytest.raises(InvalidEndpointError, match="arena wall"):
+        require_free(world, "goal", (0.05, 3.0), 0.12)
+
+
+def test_exact_segment_clearance_matches_dense_sampling():
+    rng = np.random.default_rng(3)
+    world = WorldMap(
+        4.0, 4.0, (Box(1.0, 1.0, 2.0, 1.4), Circle(3.0, 3.0, 0.3), Box(2.5, 0.5, 2.7, 2.5))
+    )
+    a = rng.uniform(0.0, 4.0, size=(300, 2))
+    b = rng.uniform(0.0, 4.0, size=(300, 2))
+    exact = world.segments_clearance(a, b)
+    for i in range(len(a)):
+        dense = world.clearance(world.densify(np.vstack([a[i], b[i]]), 0.0005)).min()
+        if dense > 0.0:
+            # Sampling can only overestimate the minimum, by at most half a step.
+            assert exact[i] <= dense + 1e-12
+            assert exact[i] >= dense - 0.00026
+        else:
+            assert exact[i] <= 1e-12
+
+
+def test_segment_and_polyline_free():
+    world = WorldMap(4.0, 4.0, (Box(1.0, 1.0, 2.0, 2.0),))
+    assert world.segment_free((0.5, 0.5), (3.5, 0.5), 0.1)
+    assert not world.segment_free((0.5, 0.5), (3.5, 3.5), 0.1)
+    # Passing 0.12 below the box: free at margin 0.1, not at 0.15.
+    assert world.segment_free((0.5, 0.88), (3.5, 0.88), 0.1)
+    assert not world.segment_free((0.5, 0.88), (3.5, 0.88), 0.15)
+    poly = np.array([[0.5, 0.5], [3.5, 0.5], [3.5, 3.5]])
+    assert world.polyline_free(poly, 0.1)
+    assert not world.polyline_free(np.vstack([poly, [[1.5, 1.5]]]), 0.1)
+
+
+def test_densify_gap_bound_and_keeps_vertices():
+    poly = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 0.0037], [0.2, 0.9]])
+    dense = WorldMap.densify(poly, 0.01)
+    gaps = np.hypot(*np.diff(dense, axis=0).T)
+    assert gaps.max() <= 0.01 + 1e-12
+    for p in poly:
+        assert np.min(np.hypot(*(dense - p).T)) == 0.0
+    np.testing.assert_array_equal(dense[-1], poly[-1])
+
+
+def test_scaled_world_scales_clearance():
+    world = WorldMap(4.0, 3.0, (Box(1.0, 1.0, 2.0, 2.0, "b"), Circle(3.0, 2.0, 0.25)))
+    big = world.scaled(2.5)
+    assert big.width_m == 10.0 and big.height_m == 7.5
+    assert big.obstacles[0].name == "b"
+    pts = np.random.default_rng(0).uniform(0.0, 3.0, size=(50, 2))
+    np.testing.assert_allclose(big.clearance(2.5 * pts), 2.5 * world.clearance(pts), rtol=1e-12)
+    with pytest.raises(ValueError, match="factor"):
+        world.scaled(0.0)
