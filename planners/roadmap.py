@@ -358,9 +358,13 @@ def _at_least_four(points: NDArray) -> NDArray:
     return pts
 
 
-def _hug_points(path: TangentPath, params: PlannerParams, slack: float) -> NDArray:
-    """Control points along a shortest path: every control_spacing_m on segments, arcs every
-    few degrees (chord sag <= slack / 2, at most 10 degrees)."""
+def _hug_points(path: TangentPath, params: PlannerParams) -> NDArray:
+    """Control points along a path of segments and arcs, never inside its discs.
+
+    Segments get a point every ``control_spacing_m``; each arc is replaced by its circumscribed
+    polygon (corners where the tangents at every 10 degrees or less meet, at radius
+    ``r / cos(step / 2)``), so the whole polyline is at least ``r`` from each disc centre.
+    """
     pts = [path.start_xy]
     for piece in path.pieces:
         if piece[0] == "line":
@@ -369,10 +373,12 @@ def _hug_points(path: TangentPath, params: PlannerParams, slack: float) -> NDArr
             pts.extend(a + (b - a) * (np.arange(1, n + 1) / n)[:, None])
         else:
             _, c, r, th0, dth = piece
-            step = min(math.radians(10.0), 2.0 * math.acos(max(1.0 - 0.5 * slack / r, -1.0)))
-            n = max(1, math.ceil(abs(dth) / step))
-            th = th0 + dth * np.arange(1, n + 1) / n
-            pts.extend(c + r * np.column_stack([np.cos(th), np.sin(th)]))
+            n = max(1, math.ceil(abs(dth) / math.radians(10.0)))
+            step = dth / n
+            th = th0 + step * (np.arange(n) + 0.5)
+            corner = r / math.cos(0.5 * step)
+            pts.extend(c + corner * np.column_stack([np.cos(th), np.sin(th)]))
+            pts.append(c + r * np.array([math.cos(th0 + dth), math.sin(th0 + dth)]))
     out = np.vstack(pts)
     keep = np.ones(len(out), dtype=bool)
     keep[1:] = np.hypot(*np.diff(out, axis=0).T) > 1e-9
@@ -488,41 +494,41 @@ def plan(
     waypoints = np.empty((0, 2))
     if params.shortcut:
         room = float(world.clearance(np.vstack([start, goal])).min()) - margin
-        for slack in (params.hug_slack_m, params.hug_slack_m / 3.0, params.hug_slack_m / 10.0):
-            # Cheap first: the optimum's own discs grown by the slack; else the exact optimum
-            # of the map inflated by margin + slack.
-            for source in ("offset", "exact"):
-                if source == "offset":
-                    hug = optimum.offset(slack)
-                elif slack <= room:
-                    try:
-                        hug = tangent_path(world, start, goal, margin + slack)
-                    except PlanningError:
-                        hug = None
-                else:
+        slacks = (params.hug_slack_m, params.hug_slack_m / 3.0, params.hug_slack_m / 10.0)
+        # Cheap first: the optimum's own discs grown by the slack; else the exact optimum of
+        # the map inflated by margin + slack.
+        for source, slack in [("offset", s) for s in slacks] + [("exact", s) for s in slacks]:
+            if source == "offset":
+                hug = optimum.offset(slack)
+            elif slack <= room:
+                try:
+                    hug = tangent_path(world, start, goal, margin + slack)
+                except PlanningError:
                     hug = None
-                if hug is None:
-                    continue
-                points = _hug_points(hug, params, slack)
-                if not world.segments_free(points[:-1], points[1:], margin).all():
-                    continue
-                fit = _fit_spline(world, points, margin, params)
-                if fit is not None:
-                    waypoints = points
-                    method = "visibility"
-                    what = (
-                        "the optimum's discs grown by"
-                        if source == "offset"
-                        else "the shortest path of the map inflated by"
-                    )
-                    notes.append(
-                        f"shortcut: route replaced by {what} {slack:.4f} m, "
-                        f"{len(points)} control points along it"
-                    )
-                    break
-            if fit is not None:
-                break
-            notes.append(f"shortcut at slack {slack:.4f} m failed")
+            else:
+                hug = None
+            if hug is None:
+                continue
+            points = _hug_points(hug, params)
+            if not world.segments_free(points[:-1], points[1:], margin).all():
+                notes.append(f"shortcut ({source}, slack {slack:.4f} m): polyline not free")
+                continue
+            fit = _fit_spline(world, points, margin, params)
+            if fit is None:
+                notes.append(f"shortcut ({source}, slack {slack:.4f} m): spline repair failed")
+                continue
+            waypoints = points
+            method = "visibility"
+            what = (
+                "the optimum's discs grown by"
+                if source == "offset"
+                else "the shortest path of the map inflated by"
+            )
+            notes.append(
+                f"shortcut: route replaced by {what} {slack:.4f} m, "
+                f"{len(points)} control points along it"
+            )
+            break
         if fit is None and roadmap.route:
             waypoints = _at_least_four(_taut(world, roadmap.nodes[list(roadmap.route)], margin))
             fit = _fit_spline(world, waypoints, margin, params)

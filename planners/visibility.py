@@ -274,6 +274,28 @@ def tangent_path(
         return np.where(r[disc] > 0.0, s, 0.0)
 
     o_p, o_q = orient(p, ip), orient(q, iq)
+    # A start or goal lying exactly on a disc's arc has no tangent to it: join it to the disc
+    # directly, with zero-length links for both travel directions.
+    t_pt, t_disc, t_o = [], [], []
+    for pid, pt in ((0, start), (1, goal)):
+        d = np.hypot(*(c[2:] - pt).T)
+        ang = np.arctan2(pt[1] - c[2:, 1], pt[0] - c[2:, 0])
+        on = (np.abs(d - r[2:]) <= 1e-9 * np.maximum(1.0, r[2:])) & _in_sector(ang, lo[2:], w[2:])
+        for disc in (np.flatnonzero(on) + 2).tolist():
+            for sigma in (1.0, -1.0):
+                t_pt.append(pid)
+                t_disc.append(disc)
+                t_o.append(sigma)
+    if t_pt:
+        t_xy = c[np.array(t_pt)]
+        p = np.vstack([p, t_xy])
+        q = np.vstack([q, t_xy])
+        ip = np.concatenate([ip, t_pt])
+        iq = np.concatenate([iq, t_disc])
+        o_p = np.concatenate([o_p, np.zeros(len(t_pt))])
+        o_q = np.concatenate([o_q, t_o])
+        length = np.concatenate([length, np.zeros(len(t_pt))])
+        n_seg = len(p)
     # Node ids: 0 start, 1 goal; endpoint e of segment s travelled with orientation sigma:
     # 2 + 4 s + 2 e + (sigma < 0).
     seg_ids = np.arange(n_seg)
@@ -404,7 +426,9 @@ def tangent_path(
             else:
                 pieces.append(("arc", c[disc].copy(), float(r[disc]), th0, dth))
         else:
-            pieces.append(("line", xy_of(u).copy(), xy_of(v).copy()))
+            a, b = xy_of(u), xy_of(v)
+            if np.hypot(*(b - a)) > 1e-12:
+                pieces.append(("line", a.copy(), b.copy()))
     return TangentPath(float(total), tuple(pieces), start, goal)
 
 

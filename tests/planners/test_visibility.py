@@ -157,3 +157,21 @@ def test_errors():
         shortest_path(wall, (0.5, 0.5), (4.5, 0.5), 0.1)
     with pytest.raises(ValueError, match="margin_m"):
         shortest_path(wall, (0.5, 0.5), (3.5, 0.5), 0.0)
+
+
+def test_start_exactly_on_a_rounded_corner():
+    # The start sits on the inflated corner arc of the box (clearance exactly the margin), so
+    # no tangent leaves it towards that corner: the path must still wrap the corner from it.
+    r = 0.1
+    world = WorldMap(4.0, 4.0, (Box(1.0, 1.0, 2.0, 2.0),))
+    rho = r + 1e-15  # on the arc up to round-off, on the free side
+    start = (2.0 + rho * math.cos(math.pi / 4), 2.0 + rho * math.sin(math.pi / 4))
+    goal = np.array([1.5, 0.8])
+    c = np.array([2.0, 1.0])
+    dist = float(np.hypot(*(goal - c)))
+    phi = math.atan2(*(goal - c)[::-1])
+    theta = phi + math.acos(r / dist)  # clockwise departure point on the lower-right disc
+    expected = r * math.pi / 4 + 1.0 + r * (0.0 - theta) + math.sqrt(dist * dist - r * r)
+    length, poly = shortest_path(world, start, goal, r)
+    assert length == pytest.approx(expected, rel=1e-9)
+    assert world.clearance(world.densify(poly, 0.001)).min() >= r - 1e-3
