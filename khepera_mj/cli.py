@@ -390,6 +390,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("demo", help="the robot drives an arc in models/scene.xml, to an MP4")
     p.add_argument("--video", default="videos/demo_arc.mp4", metavar="MP4")
     p.set_defaults(func=cmd_demo)
+    from khepera_mj.sweep import add_commands
+
+    add_commands(sub)
     return parser
 
 
