@@ -30,8 +30,14 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from controllers.kinematics import posture_error, wrap_angle
+from controllers.kinematics import (
+    posture_error,
+    unicycle_from_wheel_speeds,
+    wheel_speeds_from_unicycle,
+    wrap_angle,
+)
 from controllers.types import ObstacleView, WheelSpeeds
+from khepera_mj.safety import ShieldParams, shield
 from planners.trajectory import ReferenceTrajectory, TrajectorySample
 from planners.world import WorldMap
 
@@ -69,6 +75,9 @@ class SensorLayout:
         return np.asarray(self.ir_angles_rad + self.us_angles_rad, dtype=float)
 
 
+EXIT_RULES = ("clear-ahead", "path-regained")
+
+
 @dataclasses.dataclass(frozen=True)
 class DecisionParams:
     """Settings of the decision module (distances in m, angles in rad, times in s).
@@ -91,7 +100,12 @@ class DecisionParams:
             ring has 45 deg gaps between its rays, so an obstacle beside the robot can hide).
         min_avoid_s: Shortest avoidance: hysteresis against chattering between modes.
         rejoin_window_m: The reference from the rejoin point on must be clear for this long.
-        rejoin_search_m: How far beyond the nearest point the rejoin point may be.
+        rejoin_search_m: How far beyond the waiting point the rejoin point may be.
+        rejoin_distance_m: With ``path-regained``, how close to the reference the robot must be.
+        rejoin_progress_m: With ``path-regained``, how far beyond the waiting point it must be.
+        exit_rule: ``clear-ahead`` (leave the avoidance once nothing is in the way: for the
+            fuzzy avoider, which deflects the robot) or ``path-regained`` (leave once back on
+            the reference beyond the obstacle, as Bug2 does: for the wall-follower).
     """
 
     robot_radius_m: float = 0.07
@@ -107,10 +121,17 @@ class DecisionParams:
     min_avoid_s: float = 0.3
     rejoin_window_m: float = 0.25
     rejoin_search_m: float = 1.0
+    rejoin_distance_m: float = 0.06
+    rejoin_progress_m: float = 0.1
+    exit_rule: str = "clear-ahead"
 
     def __post_init__(self) -> None:
+        if self.exit_rule not in EXIT_RULES:
+            raise ValueError(f"exit_rule: expected one of {EXIT_RULES}, got {self.exit_rule!r}")
         for field in dataclasses.fields(self):
             value = getattr(self, field.name)
+            if field.name == "exit_rule":
+                continue
             if not (isinstance(value, float | int) and math.isfinite(value) and value >= 0):
                 raise ValueError(f"{field.name}: expected a finite number >= 0, got {value!r}")
         if self.robot_radius_m <= 0:
@@ -118,6 +139,9 @@ class DecisionParams:
         if self.front_half_angle_rad > math.pi or self.exit_half_angle_rad > math.pi:
             raise ValueError("front_half_angle_rad, exit_half_angle_rad: expected <= pi")
 
+
+UNSTICK_TURN_RADPS = 1.0
+DEFAULT_SHIELD = ShieldParams()
 
 Controller = Callable[..., WheelSpeeds]
 
@@ -133,6 +157,7 @@ class NavigatorStep:
         error: ``(x_e, y_e, a_e)`` posture error in the robot frame (eq. 6), m, m, rad.
         obstacle_xy_m: The unexpected obstacle point avoided, if any.
         n_unexpected: How many unexpected points the sensors returned this period.
+        shield_scale: Fraction of the controller's linear speed the safety shield let through.
     """
 
     wheels: WheelSpeeds
@@ -141,6 +166,7 @@ class NavigatorStep:
     error: tuple[float, float, float]
     obstacle_xy_m: tuple[float, float] | None
     n_unexpected: int
+    shield_scale: float = 1.0
 
 
 class Navigator:
@@ -155,6 +181,8 @@ class Navigator:
         goal_tolerance_m: The goal is reached when the robot's centre is this close (m).
         layout: Rangefinder placement.
         params: Decision-module settings.
+        shield_params: Safety-shield settings (see :mod:`khepera_mj.safety`); ``None`` turns
+            the shield off and sends the controllers' commands as they are.
     """
 
     def __init__(
@@ -167,6 +195,7 @@ class Navigator:
         goal_tolerance_m: float = 0.05,
         layout: SensorLayout | None = None,
         params: DecisionParams | None = None,
+        shield_params: ShieldParams | None = DEFAULT_SHIELD,
     ) -> None:
         if goal_tolerance_m <= 0:
             raise ValueError(f"goal_tolerance_m: expected > 0, got {goal_tolerance_m!r}")
@@ -178,6 +207,7 @@ class Navigator:
         self.goal_tolerance_m = float(goal_tolerance_m)
         self.layout = layout or SensorLayout()
         self.params = params or DecisionParams()
+        self.shield_params = shield_params
         self._angles = self.layout.angles_rad
         self._path = trajectory.polyline(step_m=0.01)
         self._path_s = np.concatenate(([0.0], np.cumsum(np.hypot(*np.diff(self._path, axis=0).T))))
@@ -192,10 +222,8 @@ class Navigator:
         self._memory_seen_s = np.zeros(0)
         self._obstacle: np.ndarray | None = None
         self.mode_switches = 0
-        for controller in (self.tracker, self.avoider):
-            reset = getattr(controller, "reset", None)
-            if reset is not None:
-                reset()
+        _reset(self.tracker)
+        _reset(self.avoider)
 
     # ------------------------------------------------------------------------------------------
     # Perception.
@@ -276,33 +304,39 @@ class Navigator:
             if self._threat(memory, rim_distance, bearing, s_now, margin):
                 self._set_mode(Mode.AVOIDING)
                 self._avoid_since_s = time_s
+                _reset(self.avoider)
         elif self.mode == Mode.AVOIDING and time_s - self._avoid_since_s >= p.min_avoid_s:
-            in_way = (rim_distance < p.exit_range_m) & (np.abs(bearing) < p.exit_half_angle_rad)
-            if not in_way.any():
-                self.reference_time_s = self.trajectory.time_at_arclength(
-                    self._rejoin_point(xy, s_now, memory, margin)
-                )
+            s_rejoin = self._exit_point(xy, s_now, memory, rim_distance, bearing, margin)
+            if s_rejoin is not None:
+                self.reference_time_s = self.trajectory.time_at_arclength(s_rejoin)
                 self._set_mode(Mode.TRACKING)
-                reset = getattr(self.tracker, "reset", None)
-                if reset is not None:
-                    reset()
+                _reset(self.tracker)
 
         reference = self.trajectory.sample(self.reference_time_s)
         error = posture_error(pose, reference)
         obstacle_xy = None
-        if self.mode == Mode.AVOIDING:
-            obstacle = memory[int(np.argmin(rim_distance))]
-            view = self._view(pose, ranges_m, obstacle, s_now)
-            wheels = self.avoider(pose, view, dt_s)
-            obstacle_xy = view.obstacle_xy_m
-        elif self.mode == Mode.ARRIVED:
+        kept = 1.0
+        if self.mode == Mode.ARRIVED:
             wheels = WheelSpeeds(0.0, 0.0)
         else:
-            wheels = self.tracker(pose, reference, dt_s)
-            self.reference_time_s += dt_s
+            if self.mode == Mode.AVOIDING:
+                obstacle = memory[int(np.argmin(rim_distance))]
+                view = self._view(pose, ranges_m, obstacle, s_now)
+                wheels = self.avoider(pose, view, dt_s)
+                obstacle_xy = view.obstacle_xy_m
+            else:
+                view = None
+                wheels = self.tracker(pose, reference, dt_s)
+                self.reference_time_s += dt_s
+            if self.shield_params is not None:
+                points = np.vstack((self.hit_points(pose, ranges_m), memory))
+                wheels, kept = shield(pose, wheels, points, self.known_map, self.shield_params)
+                if kept == 0.0 and view is not None:
+                    wheels = self._unstick(wheels, view)
         return NavigatorStep(
             wheels=WheelSpeeds(float(wheels[0]), float(wheels[1])),
             mode=self.mode,
+            shield_scale=kept,
             reference=reference,
             error=error,
             obstacle_xy_m=obstacle_xy,
@@ -313,6 +347,17 @@ class Navigator:
         if mode != self.mode:
             self.mode_switches += 1
             self.mode = mode
+
+    def _unstick(self, wheels: WheelSpeeds, view: ObstacleView) -> WheelSpeeds:
+        """With the way ahead blocked and hardly any turn asked for, turn in place."""
+        _, w = unicycle_from_wheel_speeds(wheels, self.shield_params.wheel_base_m)
+        if abs(w) >= UNSTICK_TURN_RADPS / 2:
+            return wheels
+        # Keep the controller's own sense of turn when it has one, else the preferred side.
+        side = int(np.sign(w)) if abs(w) > 1e-3 else (view.prefer_side or 1)
+        return wheel_speeds_from_unicycle(
+            0.0, side * UNSTICK_TURN_RADPS, self.shield_params.wheel_base_m
+        )
 
     def _polar(self, pose: np.ndarray, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Distance from the rim (m) and bearing from the heading (rad) of each point."""
@@ -340,11 +385,41 @@ class Navigator:
         ahead = self._path_between(s_now, s_now + p.lookahead_m)
         return self._blocked(ahead, candidates, margin)
 
-    def _rejoin_point(
-        self, xy: np.ndarray, s_wait: float, memory: np.ndarray, margin: float
-    ) -> float:
-        """Where the reference resumes: the nearest point at or ahead of where it waited."""
-        return float(self.trajectory.nearest_arclength(xy, s_wait, self.params.rejoin_search_m))
+    def _exit_point(
+        self,
+        xy: np.ndarray,
+        s_wait: float,
+        memory: np.ndarray,
+        rim_distance: np.ndarray,
+        bearing: np.ndarray,
+        margin: float,
+    ) -> float | None:
+        """The arc length to resume tracking from, or ``None`` to keep avoiding.
+
+        The reference resumes at the nearest point at or ahead of where it waited. With the
+        ``clear-ahead`` rule (for a reactive avoider that deflects the robot) that happens as
+        soon as no remembered point is in the way; with ``path-regained`` (for a contour
+        follower, as in Bug2) the robot must also be back on the reference, beyond where it
+        left it, with the reference ahead clear.
+        """
+        p = self.params
+        s_near = float(self.trajectory.nearest_arclength(xy, s_wait, p.rejoin_search_m))
+        if len(memory) == 0:
+            return s_near
+        in_way = (rim_distance < p.exit_range_m) & (np.abs(bearing) < p.exit_half_angle_rad)
+        if in_way.any():
+            return None
+        if p.exit_rule == "clear-ahead":
+            return s_near
+        on_path = np.hypot(*(self.trajectory.positions_at_arclength(s_near) - xy))
+        window = self._path_between(s_near, s_near + p.rejoin_window_m)
+        if (
+            on_path <= p.rejoin_distance_m
+            and s_near >= s_wait + p.rejoin_progress_m
+            and not self._blocked(window, memory, margin)
+        ):
+            return s_near
+        return None
 
     def _view(
         self, pose: np.ndarray, ranges_m: np.ndarray, obstacle: np.ndarray, s_now: float
@@ -378,6 +453,12 @@ class Navigator:
             d_right_m=sector(-150.0, -45.0),
             prefer_side=prefer,
         )
+
+
+def _reset(controller: object) -> None:
+    reset = getattr(controller, "reset", None)
+    if reset is not None:
+        reset()
 
 
 def _usable(ranges: np.ndarray) -> np.ndarray:

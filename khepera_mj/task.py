@@ -132,7 +132,9 @@ class NavigationTask(composer.Task):
         self.avoider_name = avoider or scenario.navigator.avoider
         self.autopilot = autopilot
         self.contact_penalty = float(contact_penalty)
-        self._decision = decision or DecisionParams()
+        self._decision = decision or DecisionParams(
+            exit_rule="path-regained" if self.avoider_name == "wall-following" else "clear-ahead"
+        )
         self._arena = MazeArena(scenario, quality=quality_rendering)
         disturb = scenario.disturbances
         self.believed_wheel_radius_m = WHEEL_RADIUS_M

@@ -1,0 +1,124 @@
+"""A safety shield between the controllers and the motors (beyond the paper).
+
+The paper's avoider and wall-follower are rule tables tuned on a dense, idealised sensor; on a
+Khepera IV with eight IR rays 45 deg apart they can still drive the body into an obstacle that
+hides between two rays (Table II's "front Near, side Medium" cell, for example, drives straight
+on at S_v). The shield keeps whatever the controller asked for, except the part of the forward
+(or backward) speed that would bring the body within ``stop_distance_m`` of an obstacle during
+the next ``horizon_s``, predicted on the commanded arc. Turning in place never moves a round
+robot's body into anything, so the turn rate is kept and only the linear speed is scaled.
+
+Pure numpy: obstacle points come from the rangefinders (and the navigator's memory), the known
+map is queried exactly.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from controllers.kinematics import unicycle_from_wheel_speeds, wheel_speeds_from_unicycle
+from controllers.types import WheelSpeeds
+from planners.world import WorldMap
+
+
+@dataclasses.dataclass(frozen=True)
+class ShieldParams:
+    """Settings of the safety shield.
+
+    Attributes:
+        robot_radius_m: Body radius (m).
+        wheel_base_m: Distance between the wheels (m), to split (v, w) into wheel speeds.
+        stop_distance_m: The body must stay at least this far from every obstacle point (m).
+        horizon_s: How far ahead the commanded arc is predicted (s).
+        samples: Points along the predicted arc that are checked.
+        scales: Fractions of the commanded linear speed tried, largest first.
+    """
+
+    robot_radius_m: float = 0.07
+    wheel_base_m: float = 0.1054
+    stop_distance_m: float = 0.012
+    horizon_s: float = 0.4
+    samples: int = 5
+    scales: tuple[float, ...] = (1.0, 0.7, 0.45, 0.25, 0.1, 0.0)
+
+    def __post_init__(self) -> None:
+        for name in ("robot_radius_m", "wheel_base_m", "horizon_s"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"{name}: expected a finite number > 0, got {value!r}")
+        if not (math.isfinite(self.stop_distance_m) and self.stop_distance_m >= 0):
+            raise ValueError(f"stop_distance_m: expected >= 0, got {self.stop_distance_m!r}")
+        if self.samples < 1:
+            raise ValueError(f"samples: expected >= 1, got {self.samples!r}")
+        if (
+            not self.scales
+            or self.scales[-1] != 0.0
+            or list(self.scales) != sorted(self.scales, reverse=True)
+        ):
+            raise ValueError(
+                f"scales: expected decreasing fractions ending in 0, got {self.scales}"
+            )
+
+
+def predicted_positions(
+    pose: np.ndarray, v_mps: float, w_radps: float, times_s: np.ndarray
+) -> np.ndarray:
+    """Positions (K, 2) on the arc driven at constant (v, w) from ``pose`` (eq. 1, exact)."""
+    x, y, a = pose
+    half = 0.5 * w_radps * times_s
+    chord = v_mps * times_s * np.sinc(half / np.pi)
+    heading = a + half
+    return np.column_stack((x + chord * np.cos(heading), y + chord * np.sin(heading)))
+
+
+def shield(
+    pose: np.ndarray,
+    wheels: WheelSpeeds,
+    points: np.ndarray,
+    known_map: WorldMap | None,
+    params: ShieldParams,
+) -> tuple[WheelSpeeds, float]:
+    """Scales the commanded linear speed down until the predicted arc stays clear.
+
+    Args:
+        pose: ``(x_m, y_m, heading_rad)``, world frame.
+        wheels: Commanded wheel speeds (m/s).
+        points: Obstacle points (N, 2) from the sensors (world frame, m).
+        known_map: The known map, checked exactly; ``None`` to use the points alone.
+        params: Shield settings.
+
+    Returns:
+        The wheel speeds to send and the fraction of the linear speed that was kept (1.0 when
+        the shield did not intervene).
+    """
+    v, w = unicycle_from_wheel_speeds(wheels, params.wheel_base_m)
+    if v == 0.0:
+        return wheels, 1.0
+    times = np.linspace(params.horizon_s / params.samples, params.horizon_s, params.samples)
+    needed = params.robot_radius_m + params.stop_distance_m
+    here = _clearance(pose[None, :2], points, known_map)[0]
+    for scale in params.scales:
+        if scale == 0.0:
+            break
+        path = predicted_positions(pose, scale * v, w, times)
+        clearance = _clearance(path, points, known_map)
+        # Safe if the arc keeps the margin, or (already inside it) at least moves outwards.
+        if clearance.min() >= needed or (here < needed and clearance.min() > here + 1e-4):
+            if scale == 1.0:
+                return wheels, 1.0
+            return wheel_speeds_from_unicycle(scale * v, w, params.wheel_base_m), scale
+    return wheel_speeds_from_unicycle(0.0, w, params.wheel_base_m), 0.0
+
+
+def _clearance(positions: np.ndarray, points: np.ndarray, known_map: WorldMap | None) -> np.ndarray:
+    """Distance (m) from each robot-centre position to the nearest point or known surface."""
+    result = np.full(len(positions), np.inf)
+    if len(points):
+        diff = positions[:, None, :] - points[None, :, :]
+        result = np.hypot(diff[..., 0], diff[..., 1]).min(axis=1)
+    if known_map is not None:
+        result = np.minimum(result, known_map.clearance(positions))
+    return result
