@@ -17,8 +17,8 @@ Steps as built here (world frame, metres; ``margin = robot_radius_m + clearance_
 Shortcutting (``shortcut=True``, the default; ``False`` reproduces the paper). Measured on the
 benchmark maps, shortcutting the random-node route (greedy node skipping) still left paths
 5-30 % longer than optimal (median per map), because the random nodes are not where the optimum
-bends; so the shortcut uses the visibility-graph corners instead. The route is replaced by the exact shortest path
-(:mod:`planners.visibility`) with every wrapped disc grown by ``hug_slack_m`` (or, if that is not
+bends; so the shortcut uses the visibility-graph corners instead. The route is replaced by
+the exact shortest path (:mod:`planners.visibility`) with every wrapped disc grown by ``hug_slack_m`` (or, if that is not
 free, the exact shortest path of the map inflated by ``margin + hug_slack_m``; then a third and
 a tenth of the slack). Control points go along it: every ``control_spacing_m`` on segments and
 on each arc's circumscribed polygon (so the control polygon is never inside a disc), and the
