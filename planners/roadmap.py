@@ -18,13 +18,14 @@ Shortcutting (``shortcut=True``, the default; ``False`` reproduces the paper). M
 benchmark maps, shortcutting the random-node route (greedy node skipping) still left paths
 5-30 % longer than optimal (median per map), because the random nodes are not where the optimum
 bends; so the shortcut uses the visibility-graph corners instead. The route is replaced by
-the exact shortest path (:mod:`planners.visibility`) with every wrapped disc grown by ``hug_slack_m`` (or, if that is not
-free, the exact shortest path of the map inflated by ``margin + hug_slack_m``; then a third and
-a tenth of the slack). Control points go along it: every ``control_spacing_m`` on segments and
-on each arc's circumscribed polygon (so the control polygon is never inside a disc), and the
-spline, which runs inside its control polygon's corners by well under the slack, hugs the
-optimum from the safe side: C2, clearance >= margin, length within about 1-2 % of optimal. If all
-of that fails, the Dijkstra route pulled taut by greedy node skipping is used, then the paper's.
+the exact shortest path (:mod:`planners.visibility`) with every wrapped disc grown by
+``hug_slack_m`` (or, if that is not free, the exact shortest path of the map inflated by
+``margin + hug_slack_m``; then a third and a tenth of the slack). Control points go along it:
+every ``control_spacing_m`` on segments and on each arc's circumscribed polygon (so the control
+polygon is never inside a disc). The spline, which cuts its control polygon's corners by well
+under the slack, hugs the optimum from the safe side: C2, clearance >= margin, length within
+about 1-2 % of optimal. If all of that fails, the Dijkstra route pulled taut by greedy node
+skipping is used, then the paper's.
 
 Every final spline is sampled every ``check_step_m`` (<= 1 mm) of arc and must have clearance
 >= margin (less a 1e-9 m round-off allowance). Where it does not, control points are inserted
