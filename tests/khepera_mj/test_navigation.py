@@ -1,0 +1,225 @@
+"""The navigation task end to end: the paper's scenarios in MuJoCo, metrics, determinism."""
+
+from __future__ import annotations
+
+import itertools
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from khepera_mj.evaluation import evaluate, load
+from khepera_mj.navigator import Mode
+from khepera_mj.scenario import AVOIDERS, TRACKERS, builtin_names, load_scenario
+
+pytestmark = pytest.mark.sim
+
+SMALL = """
+name = "small"
+description = "A short corridor with one unexpected can on the way."
+[arena]
+size = [2.0, 1.2]
+[[known]]
+name = "divider"
+box = [0.9, 0.0, 1.0, 0.55]
+[[unexpected]]
+name = "can"
+circle = [1.36, 0.51, 0.04]
+[start]
+pose = [0.3, 0.3, 1.57]
+[goal]
+position = [1.75, 0.3]
+[navigator]
+speed = 0.2
+[physics]
+time_limit = 40.0
+"""
+
+
+@pytest.fixture(scope="module")
+def small_path(tmp_path_factory):
+    path = tmp_path_factory.mktemp("scenarios") / "small.toml"
+    path.write_text(SMALL, encoding="utf-8")
+    return path
+
+
+def test_every_scenario_steps_without_mujoco_warnings():
+    for name in builtin_names():
+        env = load(name)
+        env.reset()
+        for _ in range(100):
+            env.step(np.zeros(2))
+        warnings = env.physics.data.warning
+        assert int(np.sum(warnings.number)) == 0, name
+
+
+def test_same_seed_same_metrics(small_path):
+    first = evaluate(small_path, seed=3, overrides={"disturbances.ir_noise": 0.003})
+    second = evaluate(small_path, seed=3, overrides={"disturbances.ir_noise": 0.003})
+    a = {k: v for k, v in first.metrics.items() if k != "wall_time_s"}
+    b = {k: v for k, v in second.metrics.items() if k != "wall_time_s"}
+    assert a == b
+    np.testing.assert_array_equal(first.series["pose"], second.series["pose"])
+
+
+def test_user_scenario_reaches_goal_around_the_unexpected_obstacle(small_path):
+    result = evaluate(small_path)
+    m = result.metrics
+    assert m["reached_goal"], m
+    assert m["collisions"] == 0
+    assert m["avoidance_time_s"] > 0  # the can is on the route: the avoider had to act
+    modes = result.series["mode"]
+    assert modes[-1] in (Mode.TRACKING, Mode.ARRIVED)
+    assert m["travel_time_s"] == pytest.approx(result.series["time_s"][-1])
+
+
+def _inflated_entries(result) -> np.ndarray:
+    """Known-map clearance of the robot centre at every tracking step, minus its radius."""
+    scenario = result.task.scenario
+    tracking = result.series["mode"] == Mode.TRACKING
+    clearance = scenario.known_map.clearance(result.series["pose"][tracking, :2])
+    return clearance - 0.07
+
+
+@pytest.mark.parametrize("name", sorted(builtin_names()))
+@pytest.mark.parametrize(("tracker", "avoider"), list(itertools.product(TRACKERS, AVOIDERS)))
+def test_builtin_scenarios_reach_the_goal_without_contact(name, tracker, avoider):
+    scenario = load_scenario(name)
+    result = evaluate(scenario, tracker=tracker, avoider=avoider)
+    m = result.metrics
+    assert m["reached_goal"], (name, tracker, avoider, m["final_goal_distance_m"])
+    assert m["collisions"] == 0, (name, tracker, avoider)
+    # While tracking, the robot stays out of the known obstacles' inflated regions (robot
+    # radius + clearance), up to the tracker's error of a few millimetres.
+    gap = _inflated_entries(result)
+    assert gap.min() > scenario.planner.clearance_m - 0.01, gap.min()
+
+
+def test_sliding_mode_tracks_better_than_fuzzy_on_the_tracking_scenario():
+    smc = evaluate("paper-tracking", tracker="smc").metrics
+    fuzzy = evaluate("paper-tracking", tracker="fuzzy").metrics
+    assert smc["reached_goal"] and fuzzy["reached_goal"]
+    assert smc["tracking_rmse_m"] < fuzzy["tracking_rmse_m"]
+    assert smc["cross_track_rmse_m"] < fuzzy["cross_track_rmse_m"]
+    assert smc["travel_time_s"] <= fuzzy["travel_time_s"]
+
+
+def test_moving_obstacle_is_avoided_and_the_robot_returns_to_the_reference():
+    result = evaluate("paper-s4")
+    m = result.metrics
+    assert m["reached_goal"]
+    modes = result.series["mode"]
+    avoided = np.flatnonzero(modes == Mode.AVOIDING)
+    assert len(avoided) > 0
+    after = slice(avoided[-1] + 1, None)
+    assert np.all(modes[after] != Mode.AVOIDING)
+    # Back on the reference: the last stretch is tracked to within 2 cm.
+    error = np.hypot(*result.series["error"][after][-250:, :2].T)
+    assert error.max() < 0.02
+
+
+def test_raw_wheel_speed_actions_with_the_reference_observed(small_path):
+    env = load(small_path, autopilot=False)
+    timestep = env.reset()
+    for key in ("pose", "reference_posture", "tracking_error", "navigator_mode"):
+        assert any(k.endswith(key) for k in timestep.observation), key
+    spec = env.action_spec()
+    assert spec.shape == (2,)
+    for _ in range(100):
+        timestep = env.step(np.array([0.1, 0.1]))
+    pose = env.task.robot.get_pose(env.physics)
+    start = env.task.scenario.start_pose
+    travelled = np.hypot(pose[0] - start[0], pose[1] - start[1])
+    assert travelled == pytest.approx(0.1 * 2.0, rel=0.05)  # 2 s straight at 0.1 m/s
+    reference = next(v for k, v in timestep.observation.items() if k.endswith("reference_posture"))
+    assert reference[5] > 0  # the reference kept moving although the navigator is off
+
+
+def test_cli_run_writes_metrics_figure_and_video(tmp_path, small_path):
+    metrics = tmp_path / "m.json"
+    figure = tmp_path / "f.png"
+    video = tmp_path / "v.mp4"
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "khepera_mj.cli",
+            "run",
+            str(small_path),
+            "--quiet",
+            "--metrics",
+            str(metrics),
+            "--figure",
+            str(figure),
+            "--video",
+            str(video),
+            "--width",
+            "320",
+            "--height",
+            "240",
+            "--video-speed",
+            "4",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert proc.returncode == 0, proc.stderr
+    data = json.loads(metrics.read_text())
+    for key in (
+        "scenario",
+        "tracker",
+        "avoider",
+        "seed",
+        "reached_goal",
+        "travel_time_s",
+        "collisions",
+        "min_clearance_m",
+        "path_length_m",
+        "reference_length_m",
+        "tracking_rmse_m",
+        "tracking_max_error_m",
+        "cross_track_rmse_m",
+        "avoidance_time_s",
+        "mode_switches",
+        "wheel_speed_variation",
+        "max_slip_ratio",
+        "sim_steps",
+        "wall_time_s",
+    ):
+        assert key in data, key
+    assert figure.stat().st_size > 10_000
+    import imageio_ffmpeg
+
+    frames = imageio_ffmpeg.read_frames(str(video))
+    meta = next(frames)
+    assert tuple(meta["size"]) == (320, 240)
+    assert sum(1 for _ in frames) > 10
+    assert not list(tmp_path.glob(".*partial*"))
+
+
+@pytest.mark.parametrize(
+    ("args", "fragment"),
+    [
+        (["run", "no-such-scenario"], "not a built-in scenario"),
+        (["run", "paper-s1", "--set", "navigator.speed=fast"], "navigator.speed"),
+        (["run", "paper-s1", "--metrics", "out.txt"], "--metrics out.txt"),
+        (["plan", "paper-s1", "--set", "planner.clearance=2.0"], "clearance"),
+    ],
+)
+def test_cli_bad_input_is_one_line_and_exit_2(tmp_path, args, fragment):
+    proc = subprocess.run(
+        [sys.executable, "-m", "khepera_mj.cli", *args],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=tmp_path,
+    )
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1, proc.stderr
+    assert fragment in lines[0]
+    assert "Traceback" not in proc.stderr
+    assert not list(tmp_path.iterdir())
