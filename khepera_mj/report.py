@@ -188,9 +188,11 @@ def format_summary(table: Sequence[Mapping[str, Any]]) -> str:
         if lines:
             lines.append("")
         lines.append(f"by {axis}" if axis else "all episodes")
-        lines.append("  ".join(h.ljust(w) for h, w in zip(header, widths, strict=True)))
+        lines.append("  ".join(h.ljust(w) for h, w in zip(header, widths, strict=True)).rstrip())
         lines.append("  ".join("-" * w for w in widths))
-        lines.extend("  ".join(c.ljust(w) for c, w in zip(b, widths, strict=True)) for b in body)
+        lines.extend(
+            "  ".join(c.ljust(w) for c, w in zip(b, widths, strict=True)).rstrip() for b in body
+        )
     return "\n".join(lines)
 
 
@@ -250,7 +252,7 @@ def plot_study(
                 f", {json.loads(v) if isinstance(json.loads(v), str) else v}" for v in combo
             )
             colour = colours[controllers.index(name) % len(colours)]
-            for panel, (metric, ylabel, scale) in zip(panels.flat, FIGURE_PANELS, strict=True):
+            for panel, (metric, _, scale) in zip(panels.flat, FIGURE_PANELS, strict=True):
                 med, low, high = [], [], []
                 for x in xs:
                     at = [r for r in group if float(r[axis]) == x]
@@ -269,12 +271,15 @@ def plot_study(
                 )
                 if metric != "success_rate":
                     panel.fill_between(xs, low, high, color=colour, alpha=0.15, linewidth=0)
-                panel.set_ylabel(ylabel)
-                panel.set_xlabel(axis)
-                positive = [x for x in xs if x > 0]
-                if len(positive) == len(xs) and max(xs) / min(xs) >= 10:
-                    panel.set_xscale("log")
-                panel.grid(True, alpha=0.3)
+        log_x = min(xs) > 0 and max(xs) / min(xs) >= 10
+        for panel, (_, ylabel, _) in zip(panels.flat, FIGURE_PANELS, strict=True):
+            panel.set_ylabel(ylabel)
+            panel.set_xlabel(axis)
+            if log_x:
+                panel.set_xscale("log")
+                panel.set_xticks(xs, [f"{x:g}" for x in xs])
+                panel.minorticks_off()
+            panel.grid(True, alpha=0.3)
         panels.flat[0].set_ylim(-0.05, 1.05)
         panels.flat[0].legend(fontsize=8)
         fig.suptitle(f"{study}: metrics against {axis} (median, band: inter-quartile range)")

@@ -264,11 +264,11 @@ def parse_study(data: Mapping[str, Any], source: str, base_dir: Path | None = No
     raw_fixed = data.get("fixed", {})
     if not isinstance(raw_fixed, dict):
         raise StudyError(f"{src}: fixed: expected a table of overrides, got {raw_fixed!r}")
-    for key, value in _flatten(raw_fixed, f"{src}: fixed").items():
+    for key, (shown, value) in _flatten(raw_fixed, f"{src}: fixed").items():
         if isinstance(value, list | dict):
-            raise StudyError(f"{src}: fixed.{key}: expected a single value, got {value!r}")
+            raise StudyError(f"{src}: fixed.{shown}: expected a single value, got {value!r}")
         fixed[key] = value
-        _check_value(base, fixed, key, value, f"{src}: fixed.{key}")
+        _check_value(base, fixed, key, f"{src}: fixed.{shown}")
     if "time_limit" in data:
         limit = data["time_limit"]
         if "physics.time_limit" in fixed:
@@ -276,14 +276,14 @@ def parse_study(data: Mapping[str, Any], source: str, base_dir: Path | None = No
         if isinstance(limit, bool) or not isinstance(limit, int | float) or not limit > 0:
             raise StudyError(f"{src}: time_limit: expected a number of seconds > 0, got {limit!r}")
         fixed["physics.time_limit"] = float(limit)
-        _check_value(base, fixed, "physics.time_limit", float(limit), f"{src}: time_limit")
+        _check_value(base, fixed, "physics.time_limit", f"{src}: time_limit")
 
     axes = []
     raw_axes = data.get("axes", {})
     if not isinstance(raw_axes, dict):
         raise StudyError(f"{src}: axes: expected a table of key = [values], got {raw_axes!r}")
-    for key, values in _flatten(raw_axes, f"{src}: axes").items():
-        where = f"{src}: axes.{key}"
+    for key, (shown, values) in _flatten(raw_axes, f"{src}: axes").items():
+        where = f"{src}: axes.{shown}"
         if key in fixed:
             raise StudyError(f"{where}: also set in [fixed] (or time_limit); set it in one place")
         if not isinstance(values, list) or not values:
@@ -297,7 +297,7 @@ def parse_study(data: Mapping[str, Any], source: str, base_dir: Path | None = No
                     f"{where}[{i}]: {value!r} appears twice (expected distinct values)"
                 )
             seen.append(value)
-            _check_value(base, {**fixed, key: value}, key, value, f"{where}[{i}]")
+            _check_value(base, {**fixed, key: value}, key, f"{where}[{i}]")
         axes.append((key, tuple(values)))
     return Study(
         name=name,
@@ -343,32 +343,36 @@ def _seeds(value: Any, src: str) -> tuple[int, ...]:
     return tuple(value)
 
 
-def _flatten(table: Mapping[str, Any], where: str) -> dict[str, Any]:
-    """``{"physics": {"friction": x}}`` (TOML dotted keys) and ``{"physics.friction": x}`` alike
-    become ``{"physics.friction": x}``; ``tracker`` and ``avoider`` become ``navigator.*``."""
+def _flatten(table: Mapping[str, Any], where: str) -> dict[str, tuple[str, Any]]:
+    """Full ``section.key`` name -> (the key as written, value).
+
+    ``{"physics": {"friction": x}}`` (TOML dotted keys) and ``{"physics.friction": x}`` alike
+    become ``physics.friction``; ``tracker`` and ``avoider`` become ``navigator.*``.
+    """
     flat: dict[str, Any] = {}
     for key, value in table.items():
-        if isinstance(value, dict):
-            for inner, inner_value in value.items():
-                flat[f"{key}.{inner}"] = inner_value
-        else:
-            flat[key] = value
-    out: dict[str, Any] = {}
+        pairs = (
+            [(f"{key}.{inner}", v) for inner, v in value.items()]
+            if isinstance(value, dict)
+            else [(key, value)]
+        )
+        for name, item in pairs:
+            if name in flat:
+                raise StudyError(f"{where}.{name}: given twice")
+            flat[name] = item
+    out: dict[str, tuple[str, Any]] = {}
     allowed = ", ".join((*SHORTHANDS, *OVERRIDE_KEYS))
     for key, value in flat.items():
         full = SHORTHANDS.get(key, key)
         if full not in OVERRIDE_KEYS:
-            shown = f"{key} (a table)" if isinstance(value, dict) else key
-            raise StudyError(f"{where}.{shown}: unknown key (expected one of: {allowed})")
+            raise StudyError(f"{where}.{key}: unknown key (expected one of: {allowed})")
         if full in out:
-            raise StudyError(f"{where}.{key}: given twice (as {full} too)")
-        out[full] = value
+            raise StudyError(f"{where}.{key}: given twice (as {out[full][0]} too)")
+        out[full] = (key, value)
     return out
 
 
-def _check_value(
-    base: Scenario, overrides: Mapping[str, Any], key: str, value: Any, where: str
-) -> None:
+def _check_value(base: Scenario, overrides: Mapping[str, Any], key: str, where: str) -> None:
     try:
         apply_overrides(base, overrides)
     except ScenarioError as err:
