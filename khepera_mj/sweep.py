@@ -860,7 +860,10 @@ def compare_rows(a: Iterable[Mapping[str, Any]], b: Iterable[Mapping[str, Any]])
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
-    """``khepera-mj sweep STUDY``: run (or finish) a study; exit 130 when interrupted."""
+    """``khepera-mj sweep STUDY``: run (or finish) a study; exit 130 when interrupted.
+
+    SIGTERM (``timeout``, a batch scheduler) stops the study as cleanly as Ctrl-C does.
+    """
     study = load_study(args.study)
     out = Path(args.out) if args.out else Path(f"{study.name}.jsonl")
     if out.suffix.lower() != ".jsonl":
@@ -873,14 +876,18 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         + f") of {study.base.name} -> {out}",
         file=sys.stderr,
     )
-    summary = run_study(
-        study,
-        out,
-        workers=args.workers,
-        backend=args.backend,
-        ray_address=args.ray_address,
-        progress=not args.quiet,
-    )
+    previous = signal.signal(signal.SIGTERM, _terminate_as_interrupt)
+    try:
+        summary = run_study(
+            study,
+            out,
+            workers=args.workers,
+            backend=args.backend,
+            ray_address=args.ray_address,
+            progress=not args.quiet,
+        )
+    finally:
+        signal.signal(signal.SIGTERM, previous)
     rate = summary.ran / summary.wall_time_s * 60 if summary.wall_time_s > 0 else 0.0
     print(
         f"{study.name}: {summary.ran} episodes run ({summary.errors} failed, "
@@ -900,6 +907,10 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         )
         return 130
     return 0
+
+
+def _terminate_as_interrupt(signum, frame) -> None:
+    raise KeyboardInterrupt
 
 
 def cmd_report(args: argparse.Namespace) -> int:
