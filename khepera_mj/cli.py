@@ -323,6 +323,21 @@ def cmd_demo(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_results(args: argparse.Namespace) -> int:
+    from khepera_mj import results
+
+    def progress(label: str) -> None:
+        if not args.quiet:
+            print(f"running {label}", file=sys.stderr, flush=True)
+
+    table = results.markdown(results.collect(progress=progress))
+    print(table)
+    if args.readme:
+        results.write_readme(args.readme, table)
+        print(f"wrote the results section of {args.readme}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     from khepera_mj.scenario import AVOIDERS, TRACKERS
 
@@ -386,6 +401,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--figure", metavar="PNG")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_compare)
+
+    p = sub.add_parser("results", help="the paper's claims beside what this package measures")
+    p.add_argument("--readme", metavar="README.md", help="rewrite its results section in place")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=cmd_results)
 
     p = sub.add_parser("demo", help="the robot drives an arc in models/scene.xml, to an MP4")
     p.add_argument("--video", default="videos/demo_arc.mp4", metavar="MP4")

@@ -64,15 +64,26 @@ class SensorLayout:
     ir_angles_rad: tuple[float, ...] = tuple(math.radians(45.0 * i) for i in range(8))
     us_angles_rad: tuple[float, ...] = tuple(math.radians(a) for a in (-90, -45, 0, 45, 90))
     rim_radius_m: float = 0.07
+    ir_max_range_m: float = 0.25
+    us_max_range_m: float = 2.0
 
     def __post_init__(self) -> None:
-        if self.rim_radius_m <= 0:
-            raise ValueError(f"rim_radius_m: expected > 0, got {self.rim_radius_m!r}")
+        for name in ("rim_radius_m", "ir_max_range_m", "us_max_range_m"):
+            if getattr(self, name) <= 0:
+                raise ValueError(f"{name}: expected > 0, got {getattr(self, name)!r}")
 
     @property
     def angles_rad(self) -> np.ndarray:
         """All ray bearings, IR first then ultrasonic."""
         return np.asarray(self.ir_angles_rad + self.us_angles_rad, dtype=float)
+
+    @property
+    def max_ranges_m(self) -> np.ndarray:
+        """Each ray's maximum range (m), in the order of :attr:`angles_rad`."""
+        return np.array(
+            [self.ir_max_range_m] * len(self.ir_angles_rad)
+            + [self.us_max_range_m] * len(self.us_angles_rad)
+        )
 
 
 EXIT_RULES = ("clear-ahead", "path-regained")
@@ -169,6 +180,59 @@ class NavigatorStep:
     shield_scale: float = 1.0
 
 
+class MotionEstimate:
+    """Tells a moving unexpected obstacle from a static one, and estimates its velocity.
+
+    The nearest unexpected hit within ``range_m`` and the hits within ``cluster_m`` of it form
+    a cluster; its centroid is tracked over ``window_s`` and its velocity is the least-squares
+    slope. A jump of more than ``jump_m`` (another obstacle) restarts the track. Hits on a
+    static obstacle slide over its surface as the robot drives by, at most about the robot's
+    own speed, so only a velocity above ``moving_mps`` counts as motion.
+    """
+
+    def __init__(
+        self,
+        range_m: float = 0.8,
+        cluster_m: float = 0.12,
+        window_s: float = 0.4,
+        min_span_s: float = 0.15,
+        jump_m: float = 0.2,
+        moving_mps: float = 0.2,
+    ) -> None:
+        self.range_m, self.cluster_m = range_m, cluster_m
+        self.window_s, self.min_span_s = window_s, min_span_s
+        self.jump_m, self.moving_mps = jump_m, moving_mps
+        self._times: list[float] = []
+        self._centres: list[np.ndarray] = []
+
+    def update(
+        self, time_s: float, points: np.ndarray, xy: np.ndarray
+    ) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """Adds this period's unexpected hits; returns (cluster points, velocity) if moving."""
+        near = _near(points, xy, self.range_m)
+        if len(near) == 0:
+            self._times, self._centres = [], []
+            return None, None
+        nearest = _nearest(near, xy)
+        cluster = near[np.hypot(*(near - nearest).T) <= self.cluster_m]
+        centre = cluster.mean(axis=0)
+        if self._centres and np.hypot(*(centre - self._centres[-1])) > self.jump_m:
+            self._times, self._centres = [], []
+        self._times.append(time_s)
+        self._centres.append(centre)
+        while self._times[0] < time_s - self.window_s:
+            self._times.pop(0)
+            self._centres.pop(0)
+        if self._times[-1] - self._times[0] < self.min_span_s:
+            return None, None
+        t = np.asarray(self._times) - self._times[0]
+        c = np.asarray(self._centres)
+        velocity = np.polyfit(t, c, 1)[0]
+        if np.hypot(*velocity) < self.moving_mps:
+            return None, None
+        return cluster, velocity
+
+
 class Navigator:
     """The decision module and the controllers it switches between.
 
@@ -209,6 +273,7 @@ class Navigator:
         self.params = params or DecisionParams()
         self.shield_params = shield_params
         self._angles = self.layout.angles_rad
+        self._max_ranges = self.layout.max_ranges_m
         self._path = trajectory.polyline(step_m=0.01)
         self._path_s = np.concatenate(([0.0], np.cumsum(np.hypot(*np.diff(self._path, axis=0).T))))
         self.reset()
@@ -220,7 +285,7 @@ class Navigator:
         self._avoid_since_s = 0.0
         self._memory = np.zeros((0, 2))
         self._memory_seen_s = np.zeros(0)
-        self._obstacle: np.ndarray | None = None
+        self._motion = MotionEstimate()
         self.mode_switches = 0
         _reset(self.tracker)
         _reset(self.avoider)
@@ -260,6 +325,27 @@ class Navigator:
             seen = np.concatenate((seen, np.full(len(points), time_s)))
         self._memory, self._memory_seen_s = memory, seen
 
+    def _carve(self, pose: np.ndarray, ranges_m: np.ndarray) -> None:
+        """Forgets remembered points that a ray now sees through (the obstacle has moved).
+
+        A remembered point within 1.5 cm of a ray, and more than 3 cm short of where that ray
+        now ends (its hit, or its maximum range when it saw nothing), is no longer there.
+        """
+        if len(self._memory) == 0:
+            return
+        ranges = np.asarray(ranges_m, dtype=float)
+        reach = np.where(np.isfinite(ranges), ranges, self._max_ranges)
+        valid = reach > 0.0  # an ultrasonic 0 ("too near to measure") carves nothing
+        bearing = pose[2] + self._angles[valid]
+        direction = np.column_stack((np.cos(bearing), np.sin(bearing)))
+        origin = pose[:2] + self.layout.rim_radius_m * direction
+        rel = self._memory[None, :, :] - origin[:, None, :]
+        along = (rel * direction[:, None, :]).sum(axis=2)
+        across = np.abs(rel[..., 0] * direction[:, None, 1] - rel[..., 1] * direction[:, None, 0])
+        seen_through = (across < 0.015) & (along > 0.0) & (along < reach[valid][:, None] - 0.03)
+        keep = ~seen_through.any(axis=0)
+        self._memory, self._memory_seen_s = self._memory[keep], self._memory_seen_s[keep]
+
     def _path_between(self, s0: float, s1: float) -> np.ndarray:
         i0, i1 = np.searchsorted(self._path_s, (s0, s1))
         return self._path[max(i0 - 1, 0) : min(i1 + 1, len(self._path))]
@@ -291,8 +377,11 @@ class Navigator:
         pose = np.asarray(pose, dtype=float)
         xy = pose[:2]
         seen = self.unexpected_points(pose, ranges_m)
+        self._carve(pose, ranges_m)
         self._remember(seen, time_s)
         memory = self._memory
+        moving_points, moving_velocity = self._motion.update(time_s, seen, xy)
+        self.moving_velocity_mps = moving_velocity
 
         s_now = self.trajectory.sample(self.reference_time_s).s_m
         margin = p.robot_radius_m + p.path_margin_m
@@ -305,7 +394,9 @@ class Navigator:
                 self._set_mode(Mode.AVOIDING)
                 self._avoid_since_s = time_s
                 _reset(self.avoider)
-        elif self.mode == Mode.AVOIDING and time_s - self._avoid_since_s >= p.min_avoid_s:
+        elif self.mode == Mode.AVOIDING and (
+            time_s - self._avoid_since_s >= p.min_avoid_s or len(memory) == 0
+        ):
             s_rejoin = self._exit_point(xy, s_now, memory, rim_distance, bearing, margin)
             if s_rejoin is not None:
                 self.reference_time_s = self.trajectory.time_at_arclength(s_rejoin)
@@ -330,7 +421,15 @@ class Navigator:
                 self.reference_time_s += dt_s
             if self.shield_params is not None:
                 points = np.vstack((self.hit_points(pose, ranges_m), memory))
-                wheels, kept = shield(pose, wheels, points, self.known_map, self.shield_params)
+                wheels, kept = shield(
+                    pose,
+                    wheels,
+                    points,
+                    self.known_map,
+                    self.shield_params,
+                    moving_points,
+                    moving_velocity,
+                )
                 if kept == 0.0 and view is not None:
                     wheels = self._unstick(wheels, view)
         return NavigatorStep(

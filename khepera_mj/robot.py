@@ -44,6 +44,11 @@ US_MIN_RANGE_M = 0.25
 US_MAX_RANGE_M = 2.0
 US_OBJECT_NEAR_M = 0.0
 ENCODER_TICKS_PER_REV = 19456
+#: Half-angle of each IR sensor's cone, modelled by two extra rays (proposal: the datasheet
+#: gives no figure; 15 deg closes the gaps between the eight axes 45 deg apart within 0.2 m).
+IR_BEAM_HALF_ANGLE_RAD = math.radians(15.0)
+#: Half-angle of the extra ultrasonic rays (the -6 dB cone is about 42 deg: REFERENCE.md).
+US_BEAM_HALF_ANGLE_RAD = math.radians(20.0)
 IR_ANGLES_RAD = tuple(math.radians(45.0 * i) for i in range(8))
 US_ANGLES_RAD = tuple(math.radians(a) for a in (-90.0, -45.0, 0.0, 45.0, 90.0))
 
@@ -174,6 +179,30 @@ class KheperaIV(composer.Robot):
         for actuator in self.actuators:
             actuator.ctrlrange = [-self.max_wheel_speed_radps, self.max_wheel_speed_radps]
             actuator.forcerange = [-self.max_wheel_torque_nm, self.max_wheel_torque_nm]
+        self._add_beam_rays("ir", 8, IR_BEAM_HALF_ANGLE_RAD)
+        self._add_beam_rays("us", 5, US_BEAM_HALF_ANGLE_RAD)
+
+    def _add_beam_rays(self, kind: str, count: int, half_angle_rad: float) -> None:
+        """Adds two more rays per sensor at +-half_angle about its axis (the sensor's cone).
+
+        A MuJoCo rangefinder is a single ray; the real sensors see a cone, so an obstacle
+        between two of the eight IR axes (45 deg apart) would otherwise go unseen. Each sensor
+        reads the nearest of its three rays (see :meth:`read_ir`).
+        """
+        for i in range(count):
+            site = self._mjcf_root.find("site", f"{kind}_{i}_site")
+            axis = np.asarray(site.zaxis, dtype=float)
+            heading = math.atan2(axis[1], axis[0])
+            for suffix, sign in (("ccw", 1.0), ("cw", -1.0)):
+                angle = heading + sign * half_angle_rad
+                beam = site.parent.add(
+                    "site",
+                    name=f"{kind}_{i}_{suffix}_site",
+                    dclass=site.dclass,
+                    pos=site.pos,
+                    zaxis=[math.cos(angle), math.sin(angle), 0.0],
+                )
+                self._mjcf_root.sensor.add("rangefinder", name=f"{kind}_{i}_{suffix}", site=beam)
 
     def _build_observables(self) -> KheperaIVObservables:
         return KheperaIVObservables(self)
@@ -228,6 +257,20 @@ class KheperaIV(composer.Robot):
     def us_sensors(self) -> list:
         """Rangefinders `us_0`..`us_4`."""
         return self._find("sensor", (f"us_{i}" for i in range(5)))
+
+    @functools.cached_property
+    def ir_beam_sensors(self) -> list:
+        """Every IR ray, ordered (ir_0, ir_0_ccw, ir_0_cw, ir_1, ...): 3 per sensor."""
+        return self._find(
+            "sensor", (f"ir_{i}{s}" for i in range(8) for s in ("", "_ccw", "_cw"))
+        )
+
+    @functools.cached_property
+    def us_beam_sensors(self) -> list:
+        """Every ultrasonic ray, ordered as :attr:`ir_beam_sensors`: 3 per sensor."""
+        return self._find(
+            "sensor", (f"us_{i}{s}" for i in range(5) for s in ("", "_ccw", "_cw"))
+        )
 
     @functools.cached_property
     def encoder_pos_sensors(self) -> list:
@@ -363,19 +406,22 @@ class KheperaIV(composer.Robot):
 
     def read_ir(self, physics) -> np.ndarray:
         """IR distances from the rim (m), shape (8,); `inf` beyond the range or on a miss."""
-        raw = np.array(physics.bind(self.ir_sensors).sensordata, dtype=float)
-        return np.where((raw < 0.0) | (raw > self.ir_max_range_m), np.inf, raw)
+        raw = np.array(physics.bind(self.ir_beam_sensors).sensordata, dtype=float)
+        ranges = np.where((raw < 0.0) | (raw > self.ir_max_range_m), np.inf, raw)
+        return ranges.reshape(8, 3).min(axis=1)
 
     def read_ultrasonic(self, physics) -> np.ndarray:
         """Ultrasonic distances from the rim (m), shape (5,).
 
         `inf` beyond `us_max_range_m` or on a miss; `US_OBJECT_NEAR_M` (0.0) for an object
-        nearer than `us_min_range_m`, as the real driver reports it. One ray per transducer: the
-        real beam is about 85 deg wide, so an object off the axis is missed here.
+        nearer than `us_min_range_m`, as the real driver reports it. Three rays per transducer
+        (its axis and +-`US_BEAM_HALF_ANGLE_RAD`); the nearest echo is the reading. The real
+        beam is about 85 deg wide at -6 dB, so an object far off the axis is still missed.
         """
-        raw = np.array(physics.bind(self.us_sensors).sensordata, dtype=float)
-        out = np.where((raw < 0.0) | (raw > self.us_max_range_m), np.inf, raw)
-        return np.where((raw >= 0.0) & (raw < self.us_min_range_m), US_OBJECT_NEAR_M, out)
+        raw = np.array(physics.bind(self.us_beam_sensors).sensordata, dtype=float)
+        raw = np.where(raw < 0.0, np.inf, raw).reshape(5, 3).min(axis=1)
+        out = np.where(raw > self.us_max_range_m, np.inf, raw)
+        return np.where(raw < self.us_min_range_m, US_OBJECT_NEAR_M, out)
 
     def read_encoders(self, physics) -> tuple[np.ndarray, np.ndarray]:
         """Returns (wheel angles rad (2,), wheel speeds rad/s (2,)), (left, right)."""

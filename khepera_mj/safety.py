@@ -35,6 +35,9 @@ class ShieldParams:
         horizon_s: How far ahead the commanded arc is predicted (s).
         samples: Points along the predicted arc that are checked.
         scales: Fractions of the commanded linear speed tried, largest first.
+        moving_horizon_s: How far ahead a moving obstacle's motion is predicted (s).
+        moving_margin_m: Extra clearance kept from a moving obstacle (m).
+        escape_speed_mps: Speed of the "back off" and "go on" escapes (m/s).
     """
 
     robot_radius_m: float = 0.07
@@ -43,9 +46,12 @@ class ShieldParams:
     horizon_s: float = 0.4
     samples: int = 5
     scales: tuple[float, ...] = (1.0, 0.7, 0.45, 0.25, 0.1, 0.0)
+    moving_horizon_s: float = 1.2
+    moving_margin_m: float = 0.03
+    escape_speed_mps: float = 0.2
 
     def __post_init__(self) -> None:
-        for name in ("robot_radius_m", "wheel_base_m", "horizon_s"):
+        for name in ("robot_radius_m", "wheel_base_m", "horizon_s", "moving_horizon_s"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"{name}: expected a finite number > 0, got {value!r}")
@@ -80,37 +86,67 @@ def shield(
     points: np.ndarray,
     known_map: WorldMap | None,
     params: ShieldParams,
+    moving_points: np.ndarray | None = None,
+    moving_velocity_mps: np.ndarray | None = None,
 ) -> tuple[WheelSpeeds, float]:
     """Scales the commanded linear speed down until the predicted arc stays clear.
+
+    Static points are checked over ``horizon_s``. Points of an obstacle seen moving (with its
+    estimated velocity) are predicted forward over ``moving_horizon_s``; when no scaled
+    command keeps clear of them, the robot gets out of the way: of "stop", "back off" and
+    "go on at full speed" it takes the one that keeps the largest predicted clearance.
 
     Args:
         pose: ``(x_m, y_m, heading_rad)``, world frame.
         wheels: Commanded wheel speeds (m/s).
-        points: Obstacle points (N, 2) from the sensors (world frame, m).
+        points: Static obstacle points (N, 2) from the sensors (world frame, m).
         known_map: The known map, checked exactly; ``None`` to use the points alone.
         params: Shield settings.
+        moving_points: Points (M, 2) of an obstacle seen moving, or ``None``.
+        moving_velocity_mps: Its estimated velocity (2,), world frame (m/s).
 
     Returns:
         The wheel speeds to send and the fraction of the linear speed that was kept (1.0 when
-        the shield did not intervene).
+        the shield did not intervene; negative when it backed off).
     """
     v, w = unicycle_from_wheel_speeds(wheels, params.wheel_base_m)
-    if v == 0.0:
-        return wheels, 1.0
-    times = np.linspace(params.horizon_s / params.samples, params.horizon_s, params.samples)
     needed = params.robot_radius_m + params.stop_distance_m
+    moving = moving_points is not None and len(moving_points) > 0
+
+    def clearance_for(v_try: float) -> tuple[float, float]:
+        times = np.linspace(params.horizon_s / params.samples, params.horizon_s, params.samples)
+        static = _clearance(predicted_positions(pose, v_try, w, times), points, known_map).min()
+        if not moving:
+            return static, np.inf
+        times_m = np.linspace(0.0, params.moving_horizon_s, 4 * params.samples)
+        robot = predicted_positions(pose, v_try, w, times_m)
+        future = moving_points[None, :, :] + times_m[:, None, None] * moving_velocity_mps
+        gaps = np.hypot(*(robot[:, None, :] - future).transpose(2, 0, 1))
+        return static, float(gaps.min())
+
+    if v == 0.0 and not moving:
+        return wheels, 1.0
     here = _clearance(pose[None, :2], points, known_map)[0]
     for scale in params.scales:
-        if scale == 0.0:
-            break
-        path = predicted_positions(pose, scale * v, w, times)
-        clearance = _clearance(path, points, known_map)
-        # Safe if the arc keeps the margin, or (already inside it) at least moves outwards.
-        if clearance.min() >= needed or (here < needed and clearance.min() > here + 1e-4):
+        static, dynamic = clearance_for(scale * v)
+        static_ok = static >= needed or (here < needed and static > here + 1e-4) or v == 0.0
+        if static_ok and dynamic >= needed + params.moving_margin_m:
             if scale == 1.0:
                 return wheels, 1.0
             return wheel_speeds_from_unicycle(scale * v, w, params.wheel_base_m), scale
-    return wheel_speeds_from_unicycle(0.0, w, params.wheel_base_m), 0.0
+        if v == 0.0:
+            break
+    if not moving:
+        return wheel_speeds_from_unicycle(0.0, w, params.wheel_base_m), 0.0
+    best_v, best = 0.0, -np.inf
+    for v_try in (0.0, -params.escape_speed_mps, params.escape_speed_mps):
+        static, dynamic = clearance_for(v_try)
+        if static < min(needed, here):
+            continue
+        if dynamic > best + 1e-6:
+            best_v, best = v_try, dynamic
+    fraction = best_v / v if v != 0.0 else 0.0
+    return wheel_speeds_from_unicycle(best_v, w, params.wheel_base_m), float(fraction)
 
 
 def _clearance(positions: np.ndarray, points: np.ndarray, known_map: WorldMap | None) -> np.ndarray:

@@ -75,12 +75,20 @@ def test_user_scenario_reaches_goal_around_the_unexpected_obstacle(small_path):
     assert m["travel_time_s"] == pytest.approx(result.series["time_s"][-1])
 
 
-def _inflated_entries(result) -> np.ndarray:
-    """Known-map clearance of the robot centre at every tracking step, minus its radius."""
+def _entries_while_tracking(result, tolerance_m: float) -> int:
+    """Steps at which the robot, tracking, moved from outside a known obstacle's inflated
+    region (robot radius + clearance, less ``tolerance_m`` for the tracking error) to inside.
+
+    An avoidance may end next to a known wall (the safety shield keeps the body off it); the
+    tracker then starts inside the inflated region, which is not an entry.
+    """
     scenario = result.task.scenario
+    inflation = 0.07 + scenario.planner.clearance_m - tolerance_m
+    clearance = scenario.known_map.clearance(result.series["pose"][:, :2])
     tracking = result.series["mode"] == Mode.TRACKING
-    clearance = scenario.known_map.clearance(result.series["pose"][tracking, :2])
-    return clearance - 0.07
+    inside = clearance < inflation
+    entered = inside[1:] & ~inside[:-1] & tracking[1:] & tracking[:-1]
+    return int(np.count_nonzero(entered))
 
 
 @pytest.mark.parametrize("name", sorted(builtin_names()))
@@ -91,10 +99,9 @@ def test_builtin_scenarios_reach_the_goal_without_contact(name, tracker, avoider
     m = result.metrics
     assert m["reached_goal"], (name, tracker, avoider, m["final_goal_distance_m"])
     assert m["collisions"] == 0, (name, tracker, avoider)
-    # While tracking, the robot stays out of the known obstacles' inflated regions (robot
+    # While tracking, the robot never enters the known obstacles' inflated regions (robot
     # radius + clearance), up to the tracker's error of a few millimetres.
-    gap = _inflated_entries(result)
-    assert gap.min() > scenario.planner.clearance_m - 0.01, gap.min()
+    assert _entries_while_tracking(result, tolerance_m=0.01) == 0
 
 
 def test_sliding_mode_tracks_better_than_fuzzy_on_the_tracking_scenario():

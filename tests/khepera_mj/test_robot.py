@@ -103,19 +103,22 @@ def test_command_above_the_motor_limit_settles_at_the_limit(build_world):
     assert limit * robot.wheel_radius_m == pytest.approx(1.0, rel=1e-4)
 
 
-def _expected_ray(robot_x, bearing, wall_x):
-    """Distance from the rim along a horizontal ray at `bearing` to the plane x = wall_x."""
-    cos_b = math.cos(bearing)
+def _expected_ray(robot_x, bearing, wall_x, ray_bearing=None):
+    """Distance from the rim point at `bearing` along a horizontal ray at `ray_bearing`
+    (default: `bearing`, straight out) to the plane x = wall_x."""
+    ray_bearing = bearing if ray_bearing is None else ray_bearing
+    cos_b = math.cos(ray_bearing)
     if cos_b <= 1e-9:
         return math.inf
-    return (wall_x - (robot_x + robot_module.BODY_RADIUS_M * cos_b)) / cos_b
+    return (wall_x - (robot_x + robot_module.BODY_RADIUS_M * math.cos(bearing))) / cos_b
 
 
 @pytest.mark.sim
 @pytest.mark.parametrize("sensor", range(8))
 def test_ir_reads_a_wall_within_2mm(build_world, sensor):
     """Each IR sensor in turn faces a wall 0.05, 0.10, 0.20 m from the rim; the others read
-    the exact oblique distance, or `inf` when it is beyond 0.25 m or the ray misses."""
+    the exact oblique distance of the nearest of their three rays (axis and +-15 deg), or
+    `inf` when that is beyond 0.25 m or every ray misses."""
     wall_x = 1.0
     physics, robot, _ = build_world(boxes=[([wall_x + 0.01, 0.0, 0.1], [0.01, 1.5, 0.1])])
     heading = -robot_module.IR_ANGLES_RAD[sensor]
@@ -123,8 +126,11 @@ def test_ir_reads_a_wall_within_2mm(build_world, sensor):
         robot_x = wall_x - robot_module.BODY_RADIUS_M - gap
         robot.set_pose(physics, robot_x, 0.0, heading)
         ranges = robot.read_ir(physics)
+        half = robot_module.IR_BEAM_HALF_ANGLE_RAD
         for j, angle in enumerate(robot_module.IR_ANGLES_RAD):
-            expected = _expected_ray(robot_x, heading + angle, wall_x)
+            b = heading + angle
+            rays = [_expected_ray(robot_x, b, wall_x, b + d) for d in (0, half, -half)]
+            expected = min(r for r in rays if r >= 0)
             if expected > robot_module.IR_MAX_RANGE_M:
                 assert ranges[j] == np.inf, (gap, j, ranges)
             else:

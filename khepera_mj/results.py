@@ -1,0 +1,162 @@
+"""The README's results section: the paper's claims beside what this package measures.
+
+``khepera-mj results`` runs the episodes behind each claim (headless, seed 0), prints a Markdown
+table and, with ``--readme README.md``, rewrites the block between the markers
+``<!-- results:begin -->`` and ``<!-- results:end -->`` in place.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from khepera_mj.errors import UserInputError
+
+BEGIN = "<!-- results:begin -->"
+END = "<!-- results:end -->"
+COMMAND = "khepera-mj results --readme README.md"
+
+
+def _fmt(value: Any, scale: float = 1.0, digits: int = 1, unit: str = "") -> str:
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return "not reached"
+    return f"{value * scale:.{digits}f}{unit}"
+
+
+def collect(
+    run: Callable[..., dict[str, Any]] | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> dict[str, Any]:
+    """Runs every episode the claims need and returns their metrics, keyed by name.
+
+    Args:
+        run: ``run(scenario, tracker, avoider) -> metrics``; default: a headless episode.
+        progress: Called with a label before each episode.
+    """
+    if run is None:
+        from khepera_mj.evaluation import evaluate
+
+        def run(scenario: str, tracker: str, avoider: str) -> dict[str, Any]:
+            return evaluate(scenario, tracker=tracker, avoider=avoider, seed=0).metrics
+
+    wanted = [("paper-tracking", t, "fuzzy") for t in ("smc", "fuzzy", "kanayama")]
+    for scenario in ("paper-s1", "paper-s2", "paper-s3", "paper-s4"):
+        wanted += [(scenario, "smc", a) for a in ("fuzzy", "wall-following")]
+    out: dict[str, Any] = {}
+    for scenario, tracker, avoider in wanted:
+        if progress is not None:
+            progress(f"{scenario} {tracker} + {avoider}")
+        out[f"{scenario}/{tracker}/{avoider}"] = run(scenario, tracker, avoider)
+    out["plans"] = _plans()
+    return out
+
+
+def _plans() -> dict[str, tuple[float, float, int]]:
+    """Planned length over the optimum for paper-s1, with and without shortcutting."""
+    from khepera_mj.scenario import apply_overrides, load_scenario
+    from khepera_mj.task import plan_reference
+
+    result = {}
+    for shortcut in (False, True):
+        scenario = apply_overrides(load_scenario("paper-s1"), {"planner.shortcut": shortcut})
+        plan, _ = plan_reference(scenario)
+        result["on" if shortcut else "off"] = (
+            plan.ratio,
+            plan.length_m,
+            len(plan.control_points),
+        )
+    return result
+
+
+def markdown(data: dict[str, Any]) -> str:
+    """The results table in Markdown, from :func:`collect`'s output."""
+    smc = data["paper-tracking/smc/fuzzy"]
+    fuzzy = data["paper-tracking/fuzzy/fuzzy"]
+    kan = data["paper-tracking/kanayama/fuzzy"]
+    rows = [
+        "| paper's claim | paper's figure | measured here | holds? |",
+        "| --- | --- | --- | --- |",
+        (
+            "| SMC tracks the reference more precisely than the fuzzy tracker (tracking-only "
+            "scenario) | errors smaller and steadier (Figs. 15, 18) | RMS error to the reference "
+            f"point: SMC {_fmt(smc['tracking_rmse_m'], 1000)} mm, fuzzy "
+            f"{_fmt(fuzzy['tracking_rmse_m'], 1000)} mm (Kanayama "
+            f"{_fmt(kan['tracking_rmse_m'], 1000)} mm); to the path: SMC "
+            f"{_fmt(smc['cross_track_rmse_m'], 1000)} mm, fuzzy "
+            f"{_fmt(fuzzy['cross_track_rmse_m'], 1000)} mm | "
+            f"{_yes(smc['tracking_rmse_m'] < fuzzy['tracking_rmse_m'])} |"
+        ),
+        (
+            "| SMC's wheel velocities are steadier | Figs. 16, 19 | mean abs wheel acceleration: "
+            f"SMC {_fmt(smc['wheel_speed_variation'], 1, 3)} m/s^2, fuzzy "
+            f"{_fmt(fuzzy['wheel_speed_variation'], 1, 3)} m/s^2 | "
+            f"{_yes(smc['wheel_speed_variation'] < fuzzy['wheel_speed_variation'])} |"
+        ),
+        (
+            "| SMC reaches the target sooner | 1.2 vs 8.2 (unit as printed) | SMC "
+            f"{_fmt(smc['travel_time_s'], unit=' s')}, fuzzy "
+            f"{_fmt(fuzzy['travel_time_s'], unit=' s')} | "
+            f"{_yes(_sooner(smc, fuzzy))} |"
+        ),
+    ]
+    paper_times = {
+        "paper-s1": "1447.4 s vs 1699.8 s",
+        "paper-s2": "1970.7 s vs 2080.6 s",
+        "paper-s3": "40.8 s vs 41.88 s",
+    }
+    for scenario, printed in paper_times.items():
+        fz = data[f"{scenario}/smc/fuzzy"]
+        wf = data[f"{scenario}/smc/wall-following"]
+        rows.append(
+            f"| {scenario}: SMC + fuzzy avoidance reaches the goal sooner than SMC + "
+            f"wall-following | {printed} | {_fmt(fz['travel_time_s'], unit=' s')} "
+            f"({fz['collisions']} contacts) vs {_fmt(wf['travel_time_s'], unit=' s')} "
+            f"({wf['collisions']} contacts) | {_yes(_sooner(fz, wf))} |"
+        )
+    s4 = data["paper-s4/smc/fuzzy"]
+    rows.append(
+        "| paper-s4: the robot avoids a moving obstacle (0.3 m/s) and returns to its reference "
+        f"| qualitative (Figs. 41-43) | reached: {_yes(s4['reached_goal'])}, contacts: "
+        f"{s4['collisions']}, avoiding for {_fmt(s4['avoidance_time_s'], unit=' s')}, "
+        f"min clearance {_fmt(s4['min_clearance_m'], 1000, 0, ' mm')} | "
+        f"{_yes(s4['reached_goal'] and s4['collisions'] == 0)} |"
+    )
+    off, on = data["plans"]["off"], data["plans"]["on"]
+    rows.append(
+        "| the B-spline/Dijkstra route is distance-optimal (paper-s1) | 24 control points | "
+        f"paper's method: {off[0]:.3f} x the shortest path ({off[2]} control points); with "
+        f"shortcutting (default): {on[0]:.3f} x ({on[2]} control points) | "
+        f"{_yes(off[0] < 1.05)} / {_yes(on[0] < 1.05)} |"
+    )
+    return "\n".join(rows)
+
+
+def _sooner(a: dict[str, Any], b: dict[str, Any]) -> bool:
+    if a["travel_time_s"] is None:
+        return False
+    return b["travel_time_s"] is None or a["travel_time_s"] < b["travel_time_s"]
+
+
+def _yes(flag: bool) -> str:
+    return "yes" if flag else "no"
+
+
+def write_readme(path: str | Path, table: str) -> None:
+    """Replaces the results block of a README in place (atomically)."""
+    readme = Path(path)
+    try:
+        text = readme.read_text(encoding="utf-8")
+    except OSError as err:
+        raise UserInputError(f"--readme {path}: cannot read ({err.strerror})") from None
+    if BEGIN not in text or END not in text:
+        raise UserInputError(f"--readme {path}: expected the markers {BEGIN} and {END}")
+    head, rest = text.split(BEGIN, 1)
+    _, tail = rest.split(END, 1)
+    block = (
+        f"{BEGIN}\nRegenerate with `{COMMAND}` (seed 0, about 3 minutes here).\n\n{table}\n{END}"
+    )
+    tmp = readme.with_name(f".{readme.name}.partial")
+    tmp.write_text(head + block + tail, encoding="utf-8")
+    tmp.replace(readme)
