@@ -59,6 +59,10 @@ class SensorLayout:
         us_angles_rad: Bearing of each ultrasonic sensor's ray.
         rim_radius_m: Distance from the robot's centre to the sensors; readings are measured
             from there.
+        ir_max_range_m: IR range (m); beyond it a sensor reads "no echo".
+        us_max_range_m: Ultrasonic range (m).
+        ir_beam_half_angle_rad: Half-angle of each IR sensor's cone (rad).
+        us_beam_half_angle_rad: Half-angle of each ultrasonic sensor's cone (rad).
     """
 
     ir_angles_rad: tuple[float, ...] = tuple(math.radians(45.0 * i) for i in range(8))
@@ -66,6 +70,8 @@ class SensorLayout:
     rim_radius_m: float = 0.07
     ir_max_range_m: float = 0.25
     us_max_range_m: float = 2.0
+    ir_beam_half_angle_rad: float = math.radians(15.0)
+    us_beam_half_angle_rad: float = math.radians(20.0)
 
     def __post_init__(self) -> None:
         for name in ("rim_radius_m", "ir_max_range_m", "us_max_range_m"):
@@ -76,6 +82,14 @@ class SensorLayout:
     def angles_rad(self) -> np.ndarray:
         """All ray bearings, IR first then ultrasonic."""
         return np.asarray(self.ir_angles_rad + self.us_angles_rad, dtype=float)
+
+    @property
+    def beam_half_angles_rad(self) -> np.ndarray:
+        """Each sensor's cone half-angle (rad), in the order of :attr:`angles_rad`."""
+        return np.array(
+            [self.ir_beam_half_angle_rad] * len(self.ir_angles_rad)
+            + [self.us_beam_half_angle_rad] * len(self.us_angles_rad)
+        )
 
     @property
     def max_ranges_m(self) -> np.ndarray:
@@ -274,6 +288,7 @@ class Navigator:
         self.shield_params = shield_params
         self._angles = self.layout.angles_rad
         self._max_ranges = self.layout.max_ranges_m
+        self._fans = self.layout.beam_half_angles_rad
         self._path = trajectory.polyline(step_m=0.01)
         self._path_s = np.concatenate(([0.0], np.cumsum(np.hypot(*np.diff(self._path, axis=0).T))))
         self.reset()
@@ -302,13 +317,35 @@ class Navigator:
         reach = self.layout.rim_radius_m + ranges[finite]
         return np.column_stack((x + reach * np.cos(bearing), y + reach * np.sin(bearing)))
 
+    def unexpected_mask(self, pose: Sequence[float], ranges_m: np.ndarray) -> np.ndarray:
+        """Which readings the known map does not explain (bool per sensor).
+
+        Each sensor sees a cone (its axis and +-half-angle rays), so a reading says how far
+        the nearest echo is, not exactly where. The map explains a reading when the nearest
+        known surface along the sensor's rays is no farther than the reading plus
+        ``known_tolerance_m``; anything nearer is unexpected, and is placed on the axis.
+        """
+        ranges = np.asarray(ranges_m, dtype=float)
+        usable = _usable(ranges)
+        if not usable.any():
+            return usable
+        x, y, a = pose
+        axis = a + self._angles[usable]
+        origins = np.column_stack((np.cos(axis), np.sin(axis))) * self.layout.rim_radius_m
+        origins += (x, y)
+        fan = axis[:, None] + self._fans[usable][:, None] * np.array([0.0, 1.0, -1.0])
+        directions = np.stack((np.cos(fan), np.sin(fan)), axis=2).reshape(-1, 2)
+        expected = self.known_map.raycast(np.repeat(origins, 3, axis=0), directions)
+        expected = expected.reshape(-1, 3).min(axis=1)
+        mask = np.zeros(len(ranges), dtype=bool)
+        mask[usable] = ranges[usable] < expected - self.params.known_tolerance_m
+        return mask
+
     def unexpected_points(self, pose: Sequence[float], ranges_m: np.ndarray) -> np.ndarray:
-        """The hit points that do not lie on the known map (N, 2)."""
-        points = self.hit_points(pose, ranges_m)
-        if len(points) == 0:
-            return points
-        on_map = self.known_map.clearance(points) < self.params.known_tolerance_m
-        return points[~on_map]
+        """World-frame points (N, 2) of the readings the known map does not explain."""
+        ranges = np.asarray(ranges_m, dtype=float)
+        unexpected = self.unexpected_mask(pose, ranges)
+        return self.hit_points(pose, np.where(unexpected, ranges, np.inf))
 
     def _remember(self, points: np.ndarray, time_s: float) -> None:
         keep = time_s - self._memory_seen_s <= self.params.memory_s
@@ -420,7 +457,8 @@ class Navigator:
                 wheels = self.tracker(pose, reference, dt_s)
                 self.reference_time_s += dt_s
             if self.shield_params is not None:
-                points = np.vstack((self.hit_points(pose, ranges_m), memory))
+                # The known map is checked exactly; the points are the unexpected ones.
+                points = memory
                 wheels, kept = shield(
                     pose,
                     wheels,
@@ -525,11 +563,7 @@ class Navigator:
     ) -> ObstacleView:
         """The avoider's summary: nearest unexpected point, sector distances, preferred side."""
         ranges = np.asarray(ranges_m, dtype=float)
-        points = self.hit_points(pose, ranges)
-        finite = _usable(ranges)
-        unexpected = np.zeros(len(ranges), dtype=bool)
-        if len(points):
-            unexpected[finite] = self.known_map.clearance(points) >= self.params.known_tolerance_m
+        unexpected = self.unexpected_mask(pose, ranges)
         angles = wrap_angle(self._angles)
         distances = np.where(unexpected, ranges, np.inf)
 

@@ -261,16 +261,12 @@ class KheperaIV(composer.Robot):
     @functools.cached_property
     def ir_beam_sensors(self) -> list:
         """Every IR ray, ordered (ir_0, ir_0_ccw, ir_0_cw, ir_1, ...): 3 per sensor."""
-        return self._find(
-            "sensor", (f"ir_{i}{s}" for i in range(8) for s in ("", "_ccw", "_cw"))
-        )
+        return self._find("sensor", (f"ir_{i}{s}" for i in range(8) for s in ("", "_ccw", "_cw")))
 
     @functools.cached_property
     def us_beam_sensors(self) -> list:
         """Every ultrasonic ray, ordered as :attr:`ir_beam_sensors`: 3 per sensor."""
-        return self._find(
-            "sensor", (f"us_{i}{s}" for i in range(5) for s in ("", "_ccw", "_cw"))
-        )
+        return self._find("sensor", (f"us_{i}{s}" for i in range(5) for s in ("", "_ccw", "_cw")))
 
     @functools.cached_property
     def encoder_pos_sensors(self) -> list:

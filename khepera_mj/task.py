@@ -30,7 +30,14 @@ from controllers.wall_follower import FuzzyWallFollower
 from khepera_mj.arena import PHYSICS_TIMESTEP_S, MazeArena, shape_centre
 from khepera_mj.localization import Odometry, OdometryParams
 from khepera_mj.navigator import DecisionParams, Mode, Navigator, SensorLayout
-from khepera_mj.robot import IR_ANGLES_RAD, US_ANGLES_RAD, WHEEL_RADIUS_M, KheperaIV
+from khepera_mj.robot import (
+    IR_ANGLES_RAD,
+    IR_BEAM_HALF_ANGLE_RAD,
+    US_ANGLES_RAD,
+    US_BEAM_HALF_ANGLE_RAD,
+    WHEEL_RADIUS_M,
+    KheperaIV,
+)
 from khepera_mj.scenario import Scenario
 from planners.roadmap import Plan, PlannerParams, plan
 from planners.trajectory import ReferenceTrajectory
@@ -308,6 +315,10 @@ class NavigationTask(composer.Task):
                 ir_angles_rad=IR_ANGLES_RAD,
                 us_angles_rad=US_ANGLES_RAD,
                 rim_radius_m=self._robot.body_radius_m,
+                ir_max_range_m=self._robot.ir_max_range_m,
+                us_max_range_m=self._robot.us_max_range_m,
+                ir_beam_half_angle_rad=IR_BEAM_HALF_ANGLE_RAD,
+                us_beam_half_angle_rad=US_BEAM_HALF_ANGLE_RAD,
             ),
             params=self._decision,
         )

@@ -195,6 +195,63 @@ class WorldMap:
             out = np.minimum(out, self._circle_sdf(p).min(axis=-1))
         return out
 
+    def raycast(self, origins_xy: ArrayLike, directions_xy: ArrayLike) -> NDArray[np.float64]:
+        """Distance (m) along each ray to the first obstacle surface or arena wall.
+
+        A ray starting inside an obstacle hits that obstacle at distance 0. Rays are
+        horizontal, as a rangefinder's are; the map is 2-D.
+
+        Args:
+            origins_xy: Ray origins, shape (N, 2), world frame (m).
+            directions_xy: Unit directions, shape (N, 2).
+
+        Returns:
+            Shape (N,): the distance to the first hit (``inf`` when nothing is hit, which only
+            happens for a ray starting outside the arena and pointing away from it).
+        """
+        o = np.asarray(origins_xy, dtype=np.float64).reshape(-1, 2)
+        d = np.asarray(directions_xy, dtype=np.float64).reshape(-1, 2)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            inv = 1.0 / d
+            # The arena walls: the exit of the ray from [0, W] x [0, H].
+            tx = np.where(
+                d[:, 0] > 0,
+                (self.width_m - o[:, 0]) * inv[:, 0],
+                np.where(d[:, 0] < 0, -o[:, 0] * inv[:, 0], np.inf),
+            )
+            ty = np.where(
+                d[:, 1] > 0,
+                (self.height_m - o[:, 1]) * inv[:, 1],
+                np.where(d[:, 1] < 0, -o[:, 1] * inv[:, 1], np.inf),
+            )
+            best = np.maximum(np.minimum(tx, ty), 0.0)
+            if len(self._boxes):  # slab method
+                b = self._boxes
+                t1 = (b[None, :, 0] - o[:, None, 0]) * inv[:, None, 0]
+                t2 = (b[None, :, 2] - o[:, None, 0]) * inv[:, None, 0]
+                t3 = (b[None, :, 1] - o[:, None, 1]) * inv[:, None, 1]
+                t4 = (b[None, :, 3] - o[:, None, 1]) * inv[:, None, 1]
+                t1, t2 = np.nan_to_num(t1, nan=-np.inf), np.nan_to_num(t2, nan=np.inf)
+                t3, t4 = np.nan_to_num(t3, nan=-np.inf), np.nan_to_num(t4, nan=np.inf)
+                near = np.maximum(np.minimum(t1, t2), np.minimum(t3, t4))
+                far = np.minimum(np.maximum(t1, t2), np.maximum(t3, t4))
+                hit = far >= np.maximum(near, 0.0)
+                t = np.where(hit, np.maximum(near, 0.0), np.inf)
+                best = np.minimum(best, t.min(axis=1))
+            if len(self._circles):
+                c = self._circles
+                rel = o[:, None, :] - c[None, :, :2]
+                bq = (rel * d[:, None, :]).sum(axis=2)
+                cq = (rel**2).sum(axis=2) - c[None, :, 2] ** 2
+                disc = bq**2 - cq
+                root = np.sqrt(np.maximum(disc, 0.0))
+                t_in = -bq - root
+                t_out = -bq + root
+                t = np.where(cq <= 0, 0.0, t_in)  # origin inside the circle: hit at once
+                ok = (disc >= 0) & (t_out >= 0)
+                best = np.minimum(best, np.where(ok, np.maximum(t, 0.0), np.inf).min(axis=1))
+        return best
+
     def clearance(self, points_xy: ArrayLike) -> NDArray[np.float64]:
         """Signed distance (m) from each point to the nearest obstacle surface or arena wall.
 
