@@ -61,7 +61,7 @@ class SensorLayout:
             from there.
         ir_max_range_m: IR range (m); beyond it a sensor reads "no echo".
         us_max_range_m: Ultrasonic range (m).
-        ir_beam_half_angle_rad: Half-angle of each IR sensor's cone (rad).
+        ir_beam_half_angle_rad: Half-angle of each IR sensor's cone (rad); 0 for one ray.
         us_beam_half_angle_rad: Half-angle of each ultrasonic sensor's cone (rad).
     """
 
@@ -70,8 +70,8 @@ class SensorLayout:
     rim_radius_m: float = 0.07
     ir_max_range_m: float = 0.25
     us_max_range_m: float = 2.0
-    ir_beam_half_angle_rad: float = math.radians(15.0)
-    us_beam_half_angle_rad: float = math.radians(20.0)
+    ir_beam_half_angle_rad: float = 0.0
+    us_beam_half_angle_rad: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("rim_radius_m", "ir_max_range_m", "us_max_range_m"):
@@ -278,6 +278,7 @@ class Navigator:
         if goal_tolerance_m <= 0:
             raise ValueError(f"goal_tolerance_m: expected > 0, got {goal_tolerance_m!r}")
         self.trajectory = trajectory
+        self._planned_trajectory = trajectory
         self.known_map = known_map
         self.tracker = tracker
         self.avoider = avoider
@@ -289,12 +290,19 @@ class Navigator:
         self._angles = self.layout.angles_rad
         self._max_ranges = self.layout.max_ranges_m
         self._fans = self.layout.beam_half_angles_rad
-        self._path = trajectory.polyline(step_m=0.01)
-        self._path_s = np.concatenate(([0.0], np.cumsum(np.hypot(*np.diff(self._path, axis=0).T))))
+        self._set_path()
         self.reset()
+
+    def _set_path(self) -> None:
+        self._path = self.trajectory.polyline(step_m=0.01)
+        steps = np.hypot(*np.diff(self._path, axis=0).T)
+        self._path_s = np.concatenate(([0.0], np.cumsum(steps)))
 
     def reset(self) -> None:
         """Back to the start of the reference, tracking, with nothing remembered."""
+        self.trajectory = self._planned_trajectory
+        self._set_path()
+        self.goal_approaches = 0
         self.mode = Mode.TRACKING
         self.reference_time_s = 0.0
         self._avoid_since_s = 0.0
@@ -440,6 +448,12 @@ class Navigator:
                 self._set_mode(Mode.TRACKING)
                 _reset(self.tracker)
 
+        if (
+            self.mode == Mode.TRACKING
+            and self.reference_time_s >= self.trajectory.duration_s
+            and np.hypot(*(xy - self.goal_xy_m)) >= self.goal_tolerance_m
+        ):
+            self._approach_goal(xy)
         reference = self.trajectory.sample(self.reference_time_s)
         error = posture_error(pose, reference)
         obstacle_xy = None
@@ -457,8 +471,9 @@ class Navigator:
                 wheels = self.tracker(pose, reference, dt_s)
                 self.reference_time_s += dt_s
             if self.shield_params is not None:
-                # The known map is checked exactly; the points are the unexpected ones.
-                points = memory
+                # The known map is checked exactly. Each unexpected reading may come from
+                # anywhere in its sensor's cone, so its three extreme rays all count.
+                points = np.vstack((memory, self._cone_points(pose, ranges_m)))
                 wheels, kept = shield(
                     pose,
                     wheels,
@@ -484,6 +499,39 @@ class Navigator:
         if mode != self.mode:
             self.mode_switches += 1
             self.mode = mode
+
+    def _approach_goal(self, xy: np.ndarray) -> None:
+        """The reference ran out short of the goal (after an avoidance near its end): a new,
+        straight reference from here to the goal takes over, at the same speed."""
+        line = np.linspace(xy, self.goal_xy_m, 4)
+        if np.hypot(*(self.goal_xy_m - xy)) < 1e-3:
+            return
+        self.trajectory = ReferenceTrajectory.from_control_points(
+            line,
+            speed_mps=self.trajectory.speed_mps,
+            max_accel_mps2=self.trajectory.max_accel_mps2,
+            max_yaw_rate_radps=self.trajectory.max_yaw_rate_radps,
+        )
+        self._set_path()
+        self.reference_time_s = 0.0
+        self.goal_approaches += 1
+        _reset(self.tracker)
+
+    def _cone_points(self, pose: np.ndarray, ranges_m: np.ndarray) -> np.ndarray:
+        """Points at the reading's range on the axis and both edge rays of each unexpected
+        reading's cone (3 N, 2)."""
+        ranges = np.asarray(ranges_m, dtype=float)
+        unexpected = self.unexpected_mask(pose, ranges)
+        if not unexpected.any():
+            return np.zeros((0, 2))
+        x, y, a = pose
+        axis = a + self._angles[unexpected]
+        origins = np.column_stack((np.cos(axis), np.sin(axis))) * self.layout.rim_radius_m
+        fan = axis[:, None] + self._fans[unexpected][:, None] * np.array([0.0, 1.0, -1.0])
+        reach = ranges[unexpected][:, None]
+        px = x + origins[:, :1] + reach * np.cos(fan)
+        py = y + origins[:, 1:] + reach * np.sin(fan)
+        return np.column_stack((px.ravel(), py.ravel()))
 
     def _unstick(self, wheels: WheelSpeeds, view: ObstacleView) -> WheelSpeeds:
         """With the way ahead blocked and hardly any turn asked for, turn in place."""

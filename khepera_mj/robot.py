@@ -131,6 +131,10 @@ class KheperaIV(composer.Robot):
         ir_max_range_m: IR readings beyond this (m) are "no echo".
         us_min_range_m: Ultrasonic readings below this (m) read `US_OBJECT_NEAR_M`.
         us_max_range_m: Ultrasonic readings beyond this (m) are "no echo".
+        ir_beam_half_angle_rad: 0 (default) models each IR sensor as one ray on its axis;
+            above 0, as three rays (axis and +-this angle) reading the nearest echo, a cone
+            like the real emitter's (`IR_BEAM_HALF_ANGLE_RAD` is a proposal), 0 to 22.5 deg.
+        us_beam_half_angle_rad: The same for the ultrasonic transducers, 0 to 45 deg.
 
     Raises:
         ValueError: naming the construction parameter that is out of range.
@@ -146,6 +150,8 @@ class KheperaIV(composer.Robot):
         ir_max_range_m: float = IR_MAX_RANGE_M,
         us_min_range_m: float = US_MIN_RANGE_M,
         us_max_range_m: float = US_MAX_RANGE_M,
+        ir_beam_half_angle_rad: float = 0.0,
+        us_beam_half_angle_rad: float = 0.0,
     ) -> None:
         if not isinstance(name, str) or not name or "/" in name:
             raise ValueError(f"name: expected a non-empty string without '/', got {name!r}")
@@ -179,8 +185,16 @@ class KheperaIV(composer.Robot):
         for actuator in self.actuators:
             actuator.ctrlrange = [-self.max_wheel_speed_radps, self.max_wheel_speed_radps]
             actuator.forcerange = [-self.max_wheel_torque_nm, self.max_wheel_torque_nm]
-        self._add_beam_rays("ir", 8, IR_BEAM_HALF_ANGLE_RAD)
-        self._add_beam_rays("us", 5, US_BEAM_HALF_ANGLE_RAD)
+        self.ir_beam_half_angle_rad = _check_range(
+            "ir_beam_half_angle_rad", ir_beam_half_angle_rad, 0.0, math.radians(22.5)
+        )
+        self.us_beam_half_angle_rad = _check_range(
+            "us_beam_half_angle_rad", us_beam_half_angle_rad, 0.0, math.radians(45.0)
+        )
+        if self.ir_beam_half_angle_rad > 0:
+            self._add_beam_rays("ir", 8, self.ir_beam_half_angle_rad)
+        if self.us_beam_half_angle_rad > 0:
+            self._add_beam_rays("us", 5, self.us_beam_half_angle_rad)
 
     def _add_beam_rays(self, kind: str, count: int, half_angle_rad: float) -> None:
         """Adds two more rays per sensor at +-half_angle about its axis (the sensor's cone).
@@ -260,13 +274,15 @@ class KheperaIV(composer.Robot):
 
     @functools.cached_property
     def ir_beam_sensors(self) -> list:
-        """Every IR ray, ordered (ir_0, ir_0_ccw, ir_0_cw, ir_1, ...): 3 per sensor."""
-        return self._find("sensor", (f"ir_{i}{s}" for i in range(8) for s in ("", "_ccw", "_cw")))
+        """Every IR ray, ordered (ir_0, ir_0_ccw, ir_0_cw, ir_1, ...): 1 or 3 per sensor."""
+        suffixes = ("", "_ccw", "_cw") if self.ir_beam_half_angle_rad > 0 else ("",)
+        return self._find("sensor", (f"ir_{i}{s}" for i in range(8) for s in suffixes))
 
     @functools.cached_property
     def us_beam_sensors(self) -> list:
-        """Every ultrasonic ray, ordered as :attr:`ir_beam_sensors`: 3 per sensor."""
-        return self._find("sensor", (f"us_{i}{s}" for i in range(5) for s in ("", "_ccw", "_cw")))
+        """Every ultrasonic ray, ordered as :attr:`ir_beam_sensors`: 1 or 3 per sensor."""
+        suffixes = ("", "_ccw", "_cw") if self.us_beam_half_angle_rad > 0 else ("",)
+        return self._find("sensor", (f"us_{i}{s}" for i in range(5) for s in suffixes))
 
     @functools.cached_property
     def encoder_pos_sensors(self) -> list:
@@ -404,18 +420,18 @@ class KheperaIV(composer.Robot):
         """IR distances from the rim (m), shape (8,); `inf` beyond the range or on a miss."""
         raw = np.array(physics.bind(self.ir_beam_sensors).sensordata, dtype=float)
         ranges = np.where((raw < 0.0) | (raw > self.ir_max_range_m), np.inf, raw)
-        return ranges.reshape(8, 3).min(axis=1)
+        return ranges.reshape(8, -1).min(axis=1)
 
     def read_ultrasonic(self, physics) -> np.ndarray:
         """Ultrasonic distances from the rim (m), shape (5,).
 
         `inf` beyond `us_max_range_m` or on a miss; `US_OBJECT_NEAR_M` (0.0) for an object
-        nearer than `us_min_range_m`, as the real driver reports it. Three rays per transducer
-        (its axis and +-`US_BEAM_HALF_ANGLE_RAD`); the nearest echo is the reading. The real
-        beam is about 85 deg wide at -6 dB, so an object far off the axis is still missed.
+        nearer than `us_min_range_m`, as the real driver reports it. One ray per transducer,
+        or three (axis and +-`us_beam_half_angle_rad`, nearest echo) when that is set. The
+        real beam is about 85 deg wide at -6 dB, so an object off the rays is missed.
         """
         raw = np.array(physics.bind(self.us_beam_sensors).sensordata, dtype=float)
-        raw = np.where(raw < 0.0, np.inf, raw).reshape(5, 3).min(axis=1)
+        raw = np.where(raw < 0.0, np.inf, raw).reshape(5, -1).min(axis=1)
         out = np.where(raw > self.us_max_range_m, np.inf, raw)
         return np.where(raw < self.us_min_range_m, US_OBJECT_NEAR_M, out)
 

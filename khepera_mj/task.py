@@ -32,9 +32,7 @@ from khepera_mj.localization import Odometry, OdometryParams
 from khepera_mj.navigator import DecisionParams, Mode, Navigator, SensorLayout
 from khepera_mj.robot import (
     IR_ANGLES_RAD,
-    IR_BEAM_HALF_ANGLE_RAD,
     US_ANGLES_RAD,
-    US_BEAM_HALF_ANGLE_RAD,
     WHEEL_RADIUS_M,
     KheperaIV,
 )
@@ -317,8 +315,8 @@ class NavigationTask(composer.Task):
                 rim_radius_m=self._robot.body_radius_m,
                 ir_max_range_m=self._robot.ir_max_range_m,
                 us_max_range_m=self._robot.us_max_range_m,
-                ir_beam_half_angle_rad=IR_BEAM_HALF_ANGLE_RAD,
-                us_beam_half_angle_rad=US_BEAM_HALF_ANGLE_RAD,
+                ir_beam_half_angle_rad=self._robot.ir_beam_half_angle_rad,
+                us_beam_half_angle_rad=self._robot.us_beam_half_angle_rad,
             ),
             params=self._decision,
         )

@@ -114,19 +114,23 @@ def _expected_ray(robot_x, bearing, wall_x, ray_bearing=None):
 
 
 @pytest.mark.sim
+@pytest.mark.parametrize("cone_rad", [0.0, robot_module.IR_BEAM_HALF_ANGLE_RAD])
 @pytest.mark.parametrize("sensor", range(8))
-def test_ir_reads_a_wall_within_2mm(build_world, sensor):
+def test_ir_reads_a_wall_within_2mm(build_world, sensor, cone_rad):
     """Each IR sensor in turn faces a wall 0.05, 0.10, 0.20 m from the rim; the others read
-    the exact oblique distance of the nearest of their three rays (axis and +-15 deg), or
-    `inf` when that is beyond 0.25 m or every ray misses."""
+    the exact oblique distance (of the nearest of their three rays when the sensors are
+    cones), or `inf` when that is beyond 0.25 m or every ray misses."""
     wall_x = 1.0
-    physics, robot, _ = build_world(boxes=[([wall_x + 0.01, 0.0, 0.1], [0.01, 1.5, 0.1])])
+    physics, robot, _ = build_world(
+        robot=KheperaIV(ir_beam_half_angle_rad=cone_rad),
+        boxes=[([wall_x + 0.01, 0.0, 0.1], [0.01, 1.5, 0.1])],
+    )
     heading = -robot_module.IR_ANGLES_RAD[sensor]
     for gap in (0.05, 0.10, 0.20, 0.30):
         robot_x = wall_x - robot_module.BODY_RADIUS_M - gap
         robot.set_pose(physics, robot_x, 0.0, heading)
         ranges = robot.read_ir(physics)
-        half = robot_module.IR_BEAM_HALF_ANGLE_RAD
+        half = robot.ir_beam_half_angle_rad
         for j, angle in enumerate(robot_module.IR_ANGLES_RAD):
             b = heading + angle
             rays = [_expected_ray(robot_x, b, wall_x, b + d) for d in (0, half, -half)]
