@@ -19,6 +19,7 @@ import argparse
 import collections
 import contextlib
 import dataclasses
+import functools
 import hashlib
 import itertools
 import json
@@ -388,19 +389,46 @@ def _check_value(base: Scenario, overrides: Mapping[str, Any], key: str, where: 
 # One episode, in whichever process runs it.
 
 
+@functools.cache
+def code_digest() -> str:
+    """Digest of the code that runs episodes: the ``.py`` files of ``khepera_mj``, ``planners``
+    and ``controllers`` and the MJCF models, as this process sees them.
+
+    Every row carries the digest of the process that ran it (``code_sha``), so that rows run
+    by different versions of the code, mixed in one results file by a rerun, can be told apart.
+    """
+    import controllers
+    import khepera_mj
+    import planners
+    from khepera_mj.assets import models_dir
+
+    digest = hashlib.sha256()
+    for package in (khepera_mj, planners, controllers):
+        root = Path(package.__file__).resolve().parent
+        for path in sorted(root.rglob("*.py")):
+            digest.update(f"{package.__name__}/{path.relative_to(root).as_posix()}".encode())
+            digest.update(path.read_bytes())
+    for path in sorted(models_dir().rglob("*.xml")):
+        digest.update(path.name.encode())
+        digest.update(path.read_bytes())
+    return digest.hexdigest()[:12]
+
+
 def run_episode(episode: Episode) -> dict[str, Any]:
     """Runs one episode here and returns its complete results row; never raises for a failure.
 
     A failed episode (any exception: a planning failure, a MuJoCo physics error) gives a row
-    whose ``error`` is ``"ExceptionType: message"`` and that has no metrics. NaN metrics are
+    whose ``error`` is ``"ExceptionType: message"``, whose ``error_where`` is the innermost
+    frame (``khepera_mj/navigator.py:231 in hit_points``) and that has no metrics. NaN metrics are
     written as ``None``. Python ``RuntimeWarning``s raised during the episode are listed under
     ``warnings``.
     """
     row = episode.header()
+    row["code_sha"] = code_digest()
     start = time.perf_counter()
     caught: list[warnings.WarningMessage] = []
     metrics: dict[str, Any] = {}
-    error = None
+    error = where = None
     try:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("ignore")
@@ -412,7 +440,10 @@ def run_episode(episode: Episode) -> dict[str, Any]:
             metrics = evaluate(resolved, seed=episode.seed).metrics
     except Exception as err:
         error = one_line_error(err)
+        where = _innermost_frame(err)
     row["error"] = error
+    if error is not None:
+        row["error_where"] = where
     row["warnings"] = sorted({f"{w.category.__name__}: {w.message}" for w in caught})[:10]
     row.update(metrics)
     row["total_wall_time_s"] = time.perf_counter() - start
@@ -424,6 +455,20 @@ def one_line_error(err: BaseException) -> str:
     text = " ".join(str(err).split())
     out = f"{type(err).__name__}: {text}" if text else type(err).__name__
     return out if len(out) <= 500 else out[:497] + "..."
+
+
+def _innermost_frame(err: BaseException) -> str:
+    """``khepera_mj/navigator.py:231 in hit_points``: where the exception was raised."""
+    import traceback
+
+    frames = traceback.extract_tb(err.__traceback__)
+    if not frames:
+        return ""
+    frame = frames[-1]
+    path = Path(frame.filename)
+    root = Path(__file__).resolve().parents[1]
+    shown = path.relative_to(root) if path.is_relative_to(root) else Path(*path.parts[-2:])
+    return f"{shown.as_posix()}:{frame.lineno} in {frame.name}"
 
 
 def _plain(value: Any) -> Any:
@@ -440,7 +485,9 @@ def _plain(value: Any) -> Any:
 
 
 def _error_row(episode: Episode, message: str) -> dict[str, Any]:
-    return _plain({**episode.header(), "error": message, "warnings": []})
+    """A row for an episode whose worker never returned one (it died, or Ray lost it)."""
+    row = {**episode.header(), "code_sha": code_digest(), "error": message, "warnings": []}
+    return _plain(row)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -527,10 +574,15 @@ class _ResultsWriter:
         self._file.close()
 
 
-def _prepare_results(path: Path, episodes: Sequence[Episode]) -> tuple[set[str], int]:
-    """Repairs a truncated tail, checks rows against the study, returns (done keys, foreign)."""
+def _prepare_results(path: Path, episodes: Sequence[Episode]) -> tuple[set[str], int, int]:
+    """Repairs a truncated tail and checks the rows against the study.
+
+    Returns:
+        The keys of this study's finished episodes, the number of rows of other studies, and
+        the number of this study's rows run by code other than this process's.
+    """
     if not path.exists():
-        return set(), 0
+        return set(), 0, 0
     rows, cut = _scan(path)
     if cut is not None:
         with open(path, "r+b") as handle:
@@ -543,7 +595,7 @@ def _prepare_results(path: Path, episodes: Sequence[Episode]) -> tuple[set[str],
             os.fsync(handle.fileno())
     by_key = {e.key: e for e in episodes}
     done: set[str] = set()
-    foreign = 0
+    foreign = other_code = 0
     for number, row in enumerate(rows, start=1):
         episode = by_key.get(row["key"])
         if episode is None or row.get("study") != episode.study:
@@ -555,7 +607,8 @@ def _prepare_results(path: Path, episodes: Sequence[Episode]) -> tuple[set[str],
                 "(the study's fixed values, time limit or scenario changed); use a new --out"
             )
         done.add(row["key"])
-    return done, foreign
+        other_code += row.get("code_sha") != code_digest()
+    return done, foreign, other_code
 
 
 # ----------------------------------------------------------------------------------------------
@@ -602,8 +655,19 @@ def _process_backend(
         process = ctx.Process(target=_worker_main, args=(child, fn), daemon=True)
         process.start()
         child.close()
-        parent.send(episode)
-        busy[parent] = (process, episode)
+        give(parent, process, episode)
+
+    def give(conn, process, episode: Episode) -> None:
+        try:
+            conn.send(episode)
+        except OSError:
+            # The worker died after its last row: this episode never reached it.
+            conn.close()
+            process.join(timeout=5)
+            queue.appendleft(episode)
+            start(queue.popleft())
+            return
+        busy[conn] = (process, episode)
 
     try:
         for _ in range(min(workers, len(queue))):
@@ -613,22 +677,21 @@ def _process_backend(
                 process, episode = busy.pop(conn)
                 try:
                     row = conn.recv()
-                except (EOFError, OSError):
+                except Exception:
+                    conn.close()
                     process.join(timeout=5)
                     row = _error_row(
                         episode, f"WorkerDied: worker process exited with code {process.exitcode}"
                     )
-                    conn.close()
                     if queue:
                         start(queue.popleft())
                     yield episode, row
                     continue
                 if queue:
-                    nxt = queue.popleft()
-                    conn.send(nxt)
-                    busy[conn] = (process, nxt)
+                    give(conn, process, queue.popleft())
                 else:
-                    conn.send(None)
+                    with contextlib.suppress(OSError):
+                        conn.send(None)
                     conn.close()
                     process.join(timeout=5)
                 yield episode, row
@@ -714,6 +777,8 @@ class SweepSummary:
         ran: Episodes finished (rows written) by this run.
         errors: Of those, rows with an ``error``.
         foreign_rows: Rows in the file that are not episodes of this study (left alone).
+        other_code_rows: Rows of this study, skipped, that were run by other code (another
+            ``code_sha``: the package changed between the runs).
         interrupted: True when Ctrl-C stopped the run before every episode finished.
         wall_time_s: Wall-clock time of this run (s).
         out: The results file.
@@ -724,6 +789,7 @@ class SweepSummary:
     ran: int
     errors: int
     foreign_rows: int
+    other_code_rows: int
     interrupted: bool
     wall_time_s: float
     out: Path
@@ -777,7 +843,7 @@ def run_study(
     out = Path(out)
     begin = time.perf_counter()
     episodes = study.episodes()
-    done, foreign = _prepare_results(out, episodes)
+    done, foreign, other_code = _prepare_results(out, episodes)
     pending = [e for e in episodes if e.key not in done]
     skipped = len(episodes) - len(pending)
     ran = errors = 0
@@ -810,6 +876,7 @@ def run_study(
         ran=ran,
         errors=errors,
         foreign_rows=foreign,
+        other_code_rows=other_code,
         interrupted=interrupted,
         wall_time_s=time.perf_counter() - begin,
         out=out,
@@ -899,6 +966,12 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             else ""
         )
     )
+    if summary.other_code_rows:
+        print(
+            f"khepera-mj: warning: {summary.other_code_rows} rows already in {out} were run by "
+            f"other code (code_sha differs from {code_digest()}); delete them to rerun",
+            file=sys.stderr,
+        )
     if summary.interrupted:
         missing = summary.total - summary.skipped - summary.ran
         print(
@@ -920,6 +993,13 @@ def cmd_report(args: argparse.Namespace) -> int:
     rows = read_results(args.results)
     if not rows:
         raise StudyError(f"{args.results}: no rows")
+    versions = sorted({str(r.get("code_sha")) for r in rows})
+    if len(versions) > 1:
+        print(
+            f"khepera-mj: warning: {args.results} mixes rows of {len(versions)} code versions "
+            f"(code_sha {', '.join(versions)})",
+            file=sys.stderr,
+        )
     print(format_summary(summarise(rows)))
     if args.figure_dir:
         for path in plot_study(rows, args.figure_dir):

@@ -292,6 +292,7 @@ def test_interrupted_study_resumes_and_keeps_finished_rows(study_dir, reference,
     assert sorted(r["key"] for r in rows) == sorted(r["key"] for r in reference)
     # Killed, resumed, one worker or two: the same rows as the uninterrupted run.
     assert compare_rows(reference, rows) == []
+    assert len({r["code_sha"] for r in rows}) == 1
 
     again = run_study(load_study(study), out, workers=2, progress=False)
     assert again.ran == 0 and again.skipped == 12
@@ -336,6 +337,7 @@ def test_failed_episodes_are_error_rows(tmp_path, monkeypatch):
     for seed in (0, 1):
         bad = rows[f"planner.clearance=0.45,seed={seed}"]
         assert bad["error"].startswith("InvalidEndpointError: start")
+        assert bad["error_where"].startswith("planners/")
         assert "reached_goal" not in bad and bad["planner.clearance"] == 0.45
         good = rows[f"planner.clearance=0.05,seed={seed}"]
         assert good["error"] is None and good["reached_goal"] is True
