@@ -422,10 +422,12 @@ class Navigator:
         pose = np.asarray(pose, dtype=float)
         xy = pose[:2]
         seen = self.unexpected_points(pose, ranges_m)
-        self._carve(pose, ranges_m)
+        moving_points, moving_velocity = self._motion.update(time_s, seen, xy)
+        if moving_points is not None:
+            # Something moves: the trail it leaves in the memory is not there any more.
+            self._carve(pose, ranges_m)
         self._remember(seen, time_s)
         memory = self._memory
-        moving_points, moving_velocity = self._motion.update(time_s, seen, xy)
         self.moving_velocity_mps = moving_velocity
 
         s_now = self.trajectory.sample(self.reference_time_s).s_m
