@@ -562,13 +562,15 @@ class _ResultsWriter:
     def write(self, row: Mapping[str, Any]) -> None:
         line = json.dumps(row, allow_nan=False) + "\n"
         # Ctrl-C waits until the line is on disk (a kill can still cut it: see _scan).
-        blocked = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+        mask = getattr(signal, "pthread_sigmask", None)
+        blocked = mask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM}) if mask else None
         try:
             self._file.write(line)
             self._file.flush()
             os.fsync(self._file.fileno())
         finally:
-            signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
+            if mask:
+                mask(signal.SIG_SETMASK, blocked)
 
     def close(self) -> None:
         self._file.close()
