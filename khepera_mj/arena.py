@@ -69,6 +69,9 @@ class MazeArena(composer.Arena):
         root.visual.quality.shadowsize = 2048 if quality else 0
         root.visual.quality.offsamples = 4 if quality else 0
         root.visual.map.zfar = 50.0
+        # The base arena's headlight plus the sun saturate the obstacles' colours from above.
+        root.visual.headlight.diffuse = (0.3, 0.3, 0.3)
+        root.visual.headlight.ambient = (0.25, 0.25, 0.25)
 
         width, height = scenario.arena_size_m
         root.asset.add(
@@ -105,7 +108,7 @@ class MazeArena(composer.Arena):
             dir=(0, 0, -1),
             directional=True,
             castshadow=quality,
-            diffuse=(0.7, 0.7, 0.7),
+            diffuse=(0.45, 0.45, 0.45),
         )
         half_h = obstacle_height_m / 2
         t = wall_thickness_m
