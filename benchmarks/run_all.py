@@ -1,0 +1,298 @@
+"""Runs every benchmark and prints one table: each row a ratio measured side by side.
+
+Run from the repository root: ``python benchmarks/run_all.py [--profile] [--only NAMES]``
+(NAMES: comma-separated of pipeline, sugeno, planner, video, sweep, memory). With ``--profile``
+the cProfile breakdown of one closed-loop episode follows the table. Each row's two sides are
+measured in the same process and the same run (interleaved where the benchmark allows), because
+this 2-core machine is shared and absolute seconds alone mean little; the load averages before
+and after are printed with the table. A full run takes about 4 minutes here.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from pathlib import Path
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+import numpy as np  # noqa: E402
+
+from benchmarks import (  # noqa: E402
+    bench_controllers,
+    bench_memory,
+    bench_pipeline,
+    bench_planner,
+    bench_sweep,
+    bench_video,
+)
+
+BENCHMARKS = ("pipeline", "sugeno", "planner", "video", "sweep", "memory")
+
+
+def _row(name: str, value: str, target: str, met: bool | None, side_by_side: str) -> dict:
+    return {"name": name, "value": value, "target": target, "met": met, "detail": side_by_side}
+
+
+def pipeline_rows(repeats: int = 2) -> list[dict]:
+    """Closed-loop episode against the mj_step floor (bench_pipeline)."""
+    r = bench_pipeline.run(repeats=repeats)
+    episode = (
+        f"{bench_pipeline.SCENARIO} {bench_pipeline.TRACKER}+{bench_pipeline.AVOIDER}, "
+        f"{r['sim_time_s']:.1f} sim s, {r['sim_steps']} physics steps"
+    )
+    return [
+        _row(
+            "closed-loop episode / mj_step floor",
+            f"{r['overhead']:.2f}x",
+            "<= 1.5x",
+            r["overhead"] <= 1.5,
+            f"{episode}: {r['episode_s']:.2f} s vs {r['floor_s']:.3f} s (constant ctrl)",
+        ),
+        _row(
+            "closed-loop episode / mj_step replay",
+            f"{r['overhead_replay']:.2f}x",
+            "-",
+            None,
+            f"floor with the episode's own ctrl per period: {r['replay_s']:.3f} s",
+        ),
+        _row(
+            "composer only / mj_step floor",
+            f"{r['overhead_composer']:.2f}x",
+            "-",
+            None,
+            f"the task's step hooks made no-ops, same control steps: {r['composer_s']:.2f} s",
+        ),
+        _row(
+            "composer, no navigator / mj_step floor",
+            f"{r['overhead_no_navigator']:.2f}x",
+            "-",
+            None,
+            f"autopilot=False, constant action, same control steps: {r['no_navigator_s']:.2f} s",
+        ),
+        _row(
+            "real-time factor, episode (floor)",
+            f"{r['rtf_episode']:.1f}x ({r['rtf_floor']:.0f}x)",
+            "-",
+            None,
+            "simulated s / wall s; without navigator "
+            f"{r['rtf_no_navigator']:.1f}x; best of {repeats}, load {r['load_before']:.1f}",
+        ),
+    ]
+
+
+def _sugeno_max_difference(n: int, seed: int = 0) -> tuple[float, int]:
+    """Largest |engine - simpful| over ``n`` random inputs on each rule base (and the count)."""
+    from controllers.avoider import FuzzyAvoiderParams, tables_iii_iv_system
+    from controllers.fuzzy_tracker import FuzzyTrackerParams, table_i_system
+    from controllers.wall_follower import WallFollowerParams, table_ii_system
+    from tests.controllers._simpful_twin import simpful_evaluate, simpful_twin
+
+    rng = np.random.default_rng(seed)
+    bases = [
+        (table_i_system(FuzzyTrackerParams()), [(0.0, 0.08), (-3.2, 3.2)]),
+        (table_ii_system(WallFollowerParams()), [(0.0, 0.25), (0.0, 0.15)]),
+        (tables_iii_iv_system(FuzzyAvoiderParams()), [(0.05, 0.40), (-3.2, 3.2)]),
+    ]
+    worst, count = 0.0, 0
+    for system, ranges in bases:
+        twin = simpful_twin(system)
+        xs = np.column_stack([rng.uniform(lo, hi, n) for lo, hi in ranges])
+        for point in xs:
+            ours = system.evaluate(*point)
+            theirs = simpful_evaluate(twin, system, *point)
+            worst = max(worst, *(abs(ours[k] - theirs[k]) for k in ours))
+            count += 1
+    return worst, count
+
+
+def sugeno_rows() -> list[dict]:
+    """Sugeno engine against simpful on identical rule bases (bench_controllers)."""
+    rows = [r for r in bench_controllers.run(quick=True) if r["benchmark"] == "sugeno_vs_simpful"]
+    scalar = min(rows, key=lambda r: r["speedup_scalar"])
+    batch = min(rows, key=lambda r: r["speedup_batch"])
+    worst, count = _sugeno_max_difference(200)
+    return [
+        _row(
+            "Sugeno scalar speed-up over simpful",
+            f"{scalar['speedup_scalar']:.0f}x",
+            ">= 100x",
+            scalar["speedup_scalar"] >= 100,
+            f"smallest of 3 rule bases ({scalar['name']}: {scalar['simpful_us']:.0f} us vs "
+            f"{scalar['scalar_us']:.2f} us)",
+        ),
+        _row(
+            "Sugeno batch speed-up over simpful",
+            f"{batch['speedup_batch']:.0f}x",
+            ">= 1000x",
+            batch["speedup_batch"] >= 1000,
+            f"smallest of 3 ({batch['name']}: {batch['batch_us_per_input']:.3f} us per input, "
+            f"batch of {batch['batch_size']})",
+        ),
+        _row(
+            "Sugeno largest engine-simpful difference",
+            f"{worst:.1e}",
+            "<= 1e-12",
+            worst <= 1e-12,
+            f"{count} random inputs over the 3 rule bases, both outputs",
+        ),
+    ]
+
+
+def planner_rows() -> list[dict]:
+    """Planning time and length against the visibility-graph optimum (bench_planner)."""
+    rows = bench_planner.run()
+    on = [r for r in rows if r["shortcut"]]
+    off = [r for r in rows if not r["shortcut"]]
+    worst = max(on, key=lambda r: r["max_ratio"])
+    worst_off = max(off, key=lambda r: r["max_ratio"])
+    twenty = [r for r in on if 18 <= r["obstacles"] <= 22]
+    slow = max(twenty, key=lambda r: r["median_ms"])
+    clutter = max((r for r in on if r["map"].startswith("clutter")), key=lambda r: r["median_ms"])
+    slowest = max(on, key=lambda r: r["median_ms"])
+    return [
+        _row(
+            "planned length / visibility optimum",
+            f"{worst['max_ratio']:.4f}",
+            "<= 1.05",
+            worst["max_ratio"] <= 1.05,
+            f"worst of {len(on)} maps x seeds, defaults (shortcut on): {worst['map']}; "
+            f"shortcut off: {worst_off['max_ratio']:.3f} ({worst_off['map']})",
+        ),
+        _row(
+            "planning time, ~20 obstacles",
+            f"{slow['median_ms']:.0f} ms",
+            "< 50 ms",
+            slow["median_ms"] < 50,
+            f"largest median of {len(twenty)} maps with 18-22 obstacles ({slow['map']}); "
+            f"20-obstacle clutter at most {clutter['median_ms']:.0f} ms; slowest map "
+            f"{slowest['map']} {slowest['median_ms']:.0f} ms",
+        ),
+    ]
+
+
+def video_rows() -> list[dict]:
+    """EpisodeVideo against a bare Renderer + write_video (bench_video)."""
+    r = bench_video.run()
+    return [
+        _row(
+            "video fps: package / bare pipeline",
+            f"{r['ratio']:.2f}",
+            ">= 0.8",
+            r["ratio"] >= 0.8,
+            f"{r['frames']} frames {r['width']}x{r['height']} top_down: "
+            f"{r['package_fps']:.1f} vs {r['bare_fps']:.1f} frames/s, load {r['load_before']:.1f}",
+        )
+    ]
+
+
+def sweep_rows() -> list[dict]:
+    """1 against 2 workers on the same small study (bench_sweep)."""
+    rows = bench_sweep.run()
+    two = [r for r in rows if r["workers"] == 2]
+    one = [r for r in rows if r["workers"] == 1]
+    speedup = sum(r["speedup"] for r in two) / len(two)
+    agree = all(r["rows_agree"] for r in rows)
+    return [
+        _row(
+            "sweep speed-up, 2 workers / 1",
+            f"{speedup:.2f}x",
+            ">= 1.7x",
+            speedup >= 1.7,
+            f"{one[0]['episodes']} episodes: {one[0]['episodes_per_min']:.1f} vs "
+            f"{two[0]['episodes_per_min']:.1f} episodes/min; rows agree: "
+            f"{'yes' if agree else 'NO'}; load {one[0]['load_before']:.1f}/"
+            f"{two[0]['load_before']:.1f}",
+        )
+    ]
+
+
+def memory_rows() -> list[dict]:
+    """Peak resident memory in subprocesses (bench_memory)."""
+    r = bench_memory.run()
+    base = r["baseline"]["max_process_mb"]
+    run, sweep = r["run_video"], r["sweep_2"]
+    return [
+        _row(
+            "peak RSS, run paper-s1 --video / baseline",
+            f"{r['run_video_ratio']:.2f}x",
+            "-",
+            None,
+            f"{run['max_process_mb']:.0f} MB largest process, {run['tree_mb']:.0f} MB with "
+            f"ffmpeg; baseline (import + env reset) {base:.0f} MB",
+        ),
+        _row(
+            "peak RSS, 2-worker sweep tree / baseline",
+            f"{r['sweep_tree_ratio']:.2f}x",
+            "-",
+            None,
+            f"{sweep['tree_mb']:.0f} MB parent + workers (largest process "
+            f"{sweep['max_process_mb']:.0f} MB), 4 episodes",
+        ),
+    ]
+
+
+RUNNERS = {
+    "pipeline": pipeline_rows,
+    "sugeno": sugeno_rows,
+    "planner": planner_rows,
+    "video": video_rows,
+    "sweep": sweep_rows,
+    "memory": memory_rows,
+}
+
+
+def format_table(rows: list[dict]) -> str:
+    """The rows as a Markdown table (readable in a terminal too)."""
+    lines = [
+        "| benchmark | ratio | target | met | measured side by side |",
+        "|---|---|---|---|---|",
+    ]
+    for r in rows:
+        met = "-" if r["met"] is None else ("yes" if r["met"] else "**no**")
+        lines.append(f"| {r['name']} | {r['value']} | {r['target']} | {met} | {r['detail']} |")
+    return "\n".join(lines)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--only", help="comma-separated subset of " + ",".join(BENCHMARKS))
+    parser.add_argument(
+        "--profile", action="store_true", help="print the cProfile breakdown of one episode too"
+    )
+    args = parser.parse_args()
+    names = args.only.split(",") if args.only else list(BENCHMARKS)
+    for name in names:
+        if name not in RUNNERS:
+            parser.error(f"--only {name}: expected one of {', '.join(BENCHMARKS)}")
+    load_before = os.getloadavg()
+    t0 = time.perf_counter()
+    rows, seconds = [], {}
+    for name in names:
+        print(f"running {name} ...", file=sys.stderr, flush=True)
+        t = time.perf_counter()
+        rows += RUNNERS[name]()
+        seconds[name] = time.perf_counter() - t
+    prof = bench_pipeline.profile() if args.profile else None
+    total = time.perf_counter() - t0
+    load_after = os.getloadavg()
+    print(
+        f"{time.strftime('%Y-%m-%d %H:%M')}, {os.cpu_count()} CPUs, load average (1/5/15 min) "
+        f"{' '.join(f'{v:.1f}' for v in load_before)} before, "
+        f"{' '.join(f'{v:.1f}' for v in load_after)} after; {total:.0f} s in all "
+        f"({', '.join(f'{k} {v:.0f} s' for k, v in seconds.items())})"
+    )
+    print()
+    print(format_table(rows))
+    if prof is not None:
+        print()
+        print(bench_pipeline.format_profile(prof))
+
+
+if __name__ == "__main__":
+    main()
