@@ -1,0 +1,148 @@
+"""The decision module and the safety shield on their own (pure numpy, no physics)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from controllers.kinematics import unicycle_from_wheel_speeds, wheel_speeds_from_unicycle
+from controllers.types import WheelSpeeds
+from khepera_mj.navigator import DecisionParams, MotionEstimate, Navigator, SensorLayout
+from khepera_mj.safety import ShieldParams, predicted_positions, shield
+from planners.trajectory import ReferenceTrajectory
+from planners.world import Box, WorldMap
+
+WORLD = WorldMap(3.0, 2.0, (Box(1.4, 0.0, 1.6, 0.6),))
+
+
+def straight_navigator(**params) -> Navigator:
+    line = np.linspace((0.3, 1.0), (2.7, 1.0), 6)
+    trajectory = ReferenceTrajectory.from_control_points(line, speed_mps=0.15)
+
+    def tracker(pose, reference, dt):
+        return WheelSpeeds(0.15, 0.15)
+
+    def avoider(pose, view, dt):
+        return WheelSpeeds(0.05, 0.1)
+
+    return Navigator(
+        trajectory,
+        WORLD,
+        tracker,
+        avoider,
+        goal_xy_m=(2.7, 1.0),
+        params=DecisionParams(**params),
+    )
+
+
+def no_echo() -> np.ndarray:
+    return np.full(13, np.inf)
+
+
+def test_readings_the_map_explains_are_known_and_shorter_ones_unexpected():
+    nav = straight_navigator()
+    pose = np.array([1.5, 0.8, -math.pi / 2])  # facing the box top (y = 0.6), 0.13 m from rim
+    ranges = no_echo()
+    ranges[0] = 0.13  # ir_0 sees the known box where the map says it is
+    assert not nav.unexpected_mask(pose, ranges)[0]
+    ranges[0] = 0.06  # something stands in front of the box
+    assert nav.unexpected_mask(pose, ranges)[0]
+    point = nav.unexpected_points(pose, ranges)
+    np.testing.assert_allclose(point, [[1.5, 0.8 - 0.07 - 0.06]], atol=1e-12)
+
+
+def test_ultrasonic_too_near_reading_places_no_point():
+    nav = straight_navigator()
+    ranges = no_echo()
+    ranges[8 + 2] = 0.0  # us_2 (ahead): "object nearer than 0.25 m"
+    assert len(nav.hit_points(np.array([0.5, 1.0, 0.0]), ranges)) == 0
+
+
+def test_an_obstacle_on_the_path_ahead_starts_an_avoidance_and_the_reference_waits():
+    nav = straight_navigator()
+    nav.reference_time_s = nav.trajectory.time_at_arclength(0.5)  # the reference at the robot
+    pose = np.array([0.8, 1.0, 0.0])
+    ranges = no_echo()
+    ranges[0] = 0.12  # ahead, on the path
+    first = nav.step(pose, ranges, 0.0, 0.02)
+    assert first.mode.name == "AVOIDING"
+    waited = nav.reference_time_s
+    nav.step(pose, ranges, 0.02, 0.02)
+    assert nav.reference_time_s == waited
+
+
+def test_an_obstacle_beside_the_path_does_not():
+    nav = straight_navigator()
+    nav.reference_time_s = nav.trajectory.time_at_arclength(0.5)
+    ranges = no_echo()
+    ranges[2] = 0.2  # on the left, 0.27 m from the path's centre line
+    step = nav.step(np.array([0.8, 1.0, 0.0]), ranges, 0.0, 0.02)
+    assert step.mode.name == "TRACKING"
+
+
+def test_shield_stops_before_contact_and_never_blocks_turning_in_place():
+    params = ShieldParams()
+    pose = np.array([0.0, 0.0, 0.0])
+    wall = np.array([[0.07 + 0.02, y] for y in np.linspace(-0.1, 0.1, 21)])  # 2 cm ahead
+    ahead = wheel_speeds_from_unicycle(0.15, 0.0)
+    out, kept = shield(pose, ahead, wall, None, params)
+    assert kept < 1.0
+    v, _ = unicycle_from_wheel_speeds(out)
+    times = np.linspace(0.0, params.horizon_s, 50)
+    path = predicted_positions(pose, v, 0.0, times)
+    gap = np.hypot(*(path[:, None, :] - wall[None]).transpose(2, 0, 1)).min() - 0.07
+    assert gap >= params.stop_distance_m - 1e-9
+    spin = wheel_speeds_from_unicycle(0.0, 1.5)
+    assert shield(pose, spin, wall, None, params) == (spin, 1.0)
+    away = wheel_speeds_from_unicycle(-0.1, 0.0)
+    assert shield(pose, away, wall, None, params)[1] == 1.0
+
+
+def test_shield_leaves_free_motion_alone():
+    out, kept = shield(np.zeros(3), WheelSpeeds(0.2, 0.25), np.zeros((0, 2)), WORLD, ShieldParams())
+    assert kept == 1.0 and out == WheelSpeeds(0.2, 0.25)
+
+
+def test_shield_gets_out_of_the_way_of_an_obstacle_moving_at_the_robot():
+    pose = np.array([1.0, 1.0, 0.0])
+    blob = np.array([[1.0, 1.35]])  # 0.35 m to the left, coming at 0.3 m/s
+    out, _ = shield(
+        pose, WheelSpeeds(0.0, 0.0), np.zeros((0, 2)), None, ShieldParams(), blob,
+        np.array([0.0, -0.3]),
+    )  # fmt: skip
+    v, _ = unicycle_from_wheel_speeds(out)
+    assert abs(v) > 0.1  # it does not wait to be hit
+
+
+@pytest.mark.parametrize("velocity", [(0.3, 0.0), (0.0, -0.25)])
+def test_motion_estimate_finds_a_moving_cluster_and_its_velocity(velocity):
+    estimate = MotionEstimate()
+    velocity = np.array(velocity)
+    result = (None, None)
+    for k in range(20):
+        t = 0.02 * k
+        points = np.array([[1.3, 1.0], [1.32, 1.03]]) + velocity * t
+        result = estimate.update(t, points, np.array([1.0, 1.0]))
+    cluster, estimated = result
+    assert cluster is not None
+    np.testing.assert_allclose(estimated, velocity, atol=1e-9)
+
+
+def test_motion_estimate_ignores_a_static_obstacle():
+    estimate = MotionEstimate()
+    for k in range(20):
+        points = np.array([[1.3, 1.0], [1.32, 1.03]])
+        assert estimate.update(0.02 * k, points, np.array([1.0, 1.0])) == (None, None)
+
+
+def test_bad_parameters_are_value_errors_naming_the_field():
+    with pytest.raises(ValueError, match="lookahead_m"):
+        DecisionParams(lookahead_m=-1.0)
+    with pytest.raises(ValueError, match="exit_rule"):
+        DecisionParams(exit_rule="teleport")
+    with pytest.raises(ValueError, match="rim_radius_m"):
+        SensorLayout(rim_radius_m=0.0)
+    with pytest.raises(ValueError, match="horizon_s"):
+        ShieldParams(horizon_s=0.0)
