@@ -71,7 +71,9 @@ def run(paper: bool = False, repeats: int = 1) -> list[dict]:
 
     Row keys: workers, episodes, wall_s, episodes_per_min, speedup (of this run's episodes per
     minute over the mean of the 1-worker runs), mean_episode_s (mean per-episode wall time in
-    the workers, set-up included), load_before (1-minute load average), rows_agree.
+    the workers, set-up included), load_before (1-minute load average), rows_agree (with the
+    first run's, wall times aside), code_sha (of the code that ran the episodes: when it differs
+    between runs, the package changed during the benchmark and the rows may differ for that).
     """
     orders = [1, 2] if repeats < 2 else [1, 2, 2, 1] * (repeats // 2)
     with tempfile.TemporaryDirectory() as folder:
@@ -95,6 +97,7 @@ def run(paper: bool = False, repeats: int = 1) -> list[dict]:
                     "mean_episode_s": sum(r["total_wall_time_s"] for r in episodes) / len(episodes),
                     "load_before": load,
                     "rows_agree": not compare_rows(results[0], episodes),
+                    "code_sha": ",".join(sorted({r["code_sha"] for r in episodes})),
                 }
             )
     single = [r["episodes_per_min"] for r in rows if r["workers"] == 1]
@@ -109,12 +112,15 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=1, help="2: run 1, 2, 2, 1 workers")
     args = parser.parse_args()
     print(f"cpus: {os.cpu_count()}")
-    print("workers  episodes  wall s  episodes/min  speed-up  mean episode s  load  rows agree")
+    print(
+        "workers  episodes  wall s  episodes/min  speed-up  mean episode s  load  rows agree  "
+        "code_sha"
+    )
     for r in run(paper=args.paper, repeats=args.repeats):
         print(
             f"{r['workers']:7d}  {r['episodes']:8d}  {r['wall_s']:6.1f}  "
             f"{r['episodes_per_min']:12.1f}  {r['speedup']:7.2f}x  {r['mean_episode_s']:14.2f}  "
-            f"{r['load_before']:4.1f}  {'yes' if r['rows_agree'] else 'NO'}"
+            f"{r['load_before']:4.1f}  {'yes' if r['rows_agree'] else 'NO':10s}  {r['code_sha']}"
         )
 
 
