@@ -3,12 +3,14 @@
 Each command runs in its own subprocess from the repository root (``python -m khepera_mj.cli``,
 the ``khepera-mj`` console script's module). Two peaks are taken:
 
-* the largest single process: ``ru_maxrss`` of the rusage that ``os.wait4`` returns for the
-  child (Linux: the child's own peak or that of any descendant it waited for, whichever is
-  larger);
-* the process tree: the sum of the resident sets (``/proc/PID/statm``) of the child and all its
-  descendants (the sweep's workers, the ffmpeg encoder), sampled every ``interval_s``; a short
-  spike between samples can be missed.
+* the largest single process: a small wrapper process (a few MB) runs the command and reports
+  ``resource.getrusage(RUSAGE_CHILDREN).ru_maxrss`` once it has exited (Linux: the peak of the
+  largest process among the command and the descendants it waited for). The wrapper is there
+  because a child carries its parent's peak across ``fork`` and ``exec``: launched straight
+  from a large benchmark process, every command would report at least that process's size;
+* the process tree: the sum of the resident sets (``/proc/PID/statm``) of the command and all
+  its descendants (the sweep's workers, the ffmpeg encoder), sampled every ``interval_s``; a
+  short spike between samples can be missed.
 
 The baseline, side by side, is a process that imports the package and builds and resets the
 ``paper-s1`` environment (the least any episode needs). The sweep is ``bench_sweep``'s tiny
@@ -35,6 +37,13 @@ from benchmarks.bench_sweep import TINY_SCENARIO, TINY_STUDY  # noqa: E402
 
 _PAGE_KB = os.sysconf("SC_PAGE_SIZE") // 1024
 BASELINE = "from khepera_mj.evaluation import load; load('paper-s1').reset()"
+WRAPPER = (
+    "import resource, subprocess, sys\n"
+    "rc = subprocess.call(sys.argv[2:])\n"
+    "with open(sys.argv[1], 'w') as f:\n"
+    "    f.write(str(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss))\n"
+    "sys.exit(rc)\n"
+)
 
 
 def _children(pid: int) -> list[int]:
@@ -75,23 +84,27 @@ def measure(args: list[str], interval_s: float = 0.05) -> dict:
     """
     env = dict(os.environ, MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"))
     env["PYTHONPATH"] = os.pathsep.join(p for p in (str(ROOT), env.get("PYTHONPATH")) if p)
-    with tempfile.TemporaryFile() as err:
+    with tempfile.TemporaryFile() as err, tempfile.TemporaryDirectory() as folder:
+        report = Path(folder) / "maxrss"
         t0 = time.perf_counter()
-        proc = subprocess.Popen(args, cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=err)
+        proc = subprocess.Popen(
+            [sys.executable, "-c", WRAPPER, str(report), *args],
+            cwd=ROOT,
+            env=env,
+            stdout=subprocess.DEVNULL,
+            stderr=err,
+        )
         tree_kb = 0
-        while True:
-            pid, status, usage = os.wait4(proc.pid, os.WNOHANG)
-            if pid:
-                break
-            tree_kb = max(tree_kb, _tree_rss_kb(proc.pid))
+        while proc.poll() is None:
+            # The wrapper itself is left out: only the command and its descendants count.
+            tree_kb = max(tree_kb, sum(_tree_rss_kb(c) for c in _children(proc.pid)))
             time.sleep(interval_s)
         wall = time.perf_counter() - t0
-        proc.returncode = os.waitstatus_to_exitcode(status)
         if proc.returncode:
             err.seek(0)
             tail = err.read().decode(errors="replace")[-600:]
             raise RuntimeError(f"{' '.join(args)} exited {proc.returncode}: {tail}")
-    max_kb = usage.ru_maxrss  # kB on Linux
+        max_kb = int(report.read_text())  # kB on Linux
     return {
         "max_process_mb": max_kb / 1024,
         "tree_mb": max(tree_kb, max_kb) / 1024,
