@@ -421,7 +421,9 @@ class Navigator:
         p = self.params
         pose = np.asarray(pose, dtype=float)
         xy = pose[:2]
-        seen = self.unexpected_points(pose, ranges_m)
+        ranges_m = np.asarray(ranges_m, dtype=float)
+        unexpected = self.unexpected_mask(pose, ranges_m)
+        seen = self.hit_points(pose, np.where(unexpected, ranges_m, np.inf))
         moving_points, moving_velocity = self._motion.update(time_s, seen, xy)
         if moving_points is not None:
             # Something moves: the trail it leaves in the memory is not there any more.
@@ -465,7 +467,7 @@ class Navigator:
         else:
             if self.mode == Mode.AVOIDING:
                 obstacle = memory[int(np.argmin(rim_distance))]
-                view = self._view(pose, ranges_m, obstacle, s_now)
+                view = self._view(pose, ranges_m, unexpected, obstacle, s_now)
                 wheels = self.avoider(pose, view, dt_s)
                 obstacle_xy = view.obstacle_xy_m
             else:
@@ -475,7 +477,7 @@ class Navigator:
             if self.shield_params is not None:
                 # The known map is checked exactly. Each unexpected reading may come from
                 # anywhere in its sensor's cone, so its three extreme rays all count.
-                points = np.vstack((memory, self._cone_points(pose, ranges_m)))
+                points = np.vstack((memory, self._cone_points(pose, ranges_m, unexpected)))
                 wheels, kept = shield(
                     pose,
                     wheels,
@@ -519,11 +521,11 @@ class Navigator:
         self.goal_approaches += 1
         _reset(self.tracker)
 
-    def _cone_points(self, pose: np.ndarray, ranges_m: np.ndarray) -> np.ndarray:
+    def _cone_points(
+        self, pose: np.ndarray, ranges: np.ndarray, unexpected: np.ndarray
+    ) -> np.ndarray:
         """Points at the reading's range on the axis and both edge rays of each unexpected
         reading's cone (3 N, 2)."""
-        ranges = np.asarray(ranges_m, dtype=float)
-        unexpected = self.unexpected_mask(pose, ranges)
         if not unexpected.any():
             return np.zeros((0, 2))
         x, y, a = pose
@@ -609,11 +611,14 @@ class Navigator:
         return None
 
     def _view(
-        self, pose: np.ndarray, ranges_m: np.ndarray, obstacle: np.ndarray, s_now: float
+        self,
+        pose: np.ndarray,
+        ranges: np.ndarray,
+        unexpected: np.ndarray,
+        obstacle: np.ndarray,
+        s_now: float,
     ) -> ObstacleView:
         """The avoider's summary: nearest unexpected point, sector distances, preferred side."""
-        ranges = np.asarray(ranges_m, dtype=float)
-        unexpected = self.unexpected_mask(pose, ranges)
         angles = wrap_angle(self._angles)
         distances = np.where(unexpected, ranges, np.inf)
 

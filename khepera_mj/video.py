@@ -114,8 +114,7 @@ class EpisodeVideo:
         frame = self._renderer.render()
         if self._overlays:
             self._draw_new_trace()
-            frame = frame.copy()
-            frame[self._mask] = self._canvas[self._mask]
+            np.copyto(frame, self._canvas, where=self._mask[..., None])
             text = f"t = {time_s:5.1f} s   {Mode(self._task_mode()).name.lower()}"
             for colour, thickness in (((0, 0, 0), 3), ((255, 255, 255), 1)):
                 cv2.putText(
@@ -134,12 +133,20 @@ class EpisodeVideo:
     def _draw_new_trace(self) -> None:
         """Draws the trace segments added since the last frame onto the persistent canvas."""
         trace = self._trace
-        for i in range(max(self._drawn, 1), len(trace)):
+        start = max(self._drawn, 1)
+        if start >= len(trace):
+            return
+        for i in range(start, len(trace)):
             (u0, v0, _), (u1, v1, mode) = trace[i - 1], trace[i]
             colour = (40, 90, 230) if mode == Mode.AVOIDING else (30, 160, 60)
             cv2.line(self._canvas, (u0, v0), (u1, v1), colour, 2, cv2.LINE_AA)
+        # Only the box around the new segments can have changed.
+        new = np.asarray(trace[start - 1 :])[:, :2]
+        (u_lo, v_lo), (u_hi, v_hi) = new.min(axis=0) - 3, new.max(axis=0) + 4
+        rows = slice(max(v_lo, 0), max(v_hi, 0))
+        cols = slice(max(u_lo, 0), max(u_hi, 0))
+        self._mask[rows, cols] = self._canvas[rows, cols].any(axis=2)
         self._drawn = len(trace)
-        self._mask = self._canvas.any(axis=2)
 
     def close(self, keep: bool = True) -> Path | None:
         """Finishes the file; with ``keep`` it is renamed to its final path, else deleted."""
