@@ -28,7 +28,6 @@ import os
 import signal
 import sys
 import time
-import tomllib
 import warnings
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from importlib import resources
@@ -37,7 +36,13 @@ from typing import Any
 
 from khepera_mj import scenario as scenario_module
 from khepera_mj.errors import UserInputError
-from khepera_mj.scenario import Scenario, ScenarioError, apply_overrides, load_scenario
+from khepera_mj.scenario import (
+    Scenario,
+    ScenarioError,
+    apply_overrides,
+    load_scenario,
+    read_toml,
+)
 
 SHORTHANDS = {"tracker": "navigator.tracker", "avoider": "navigator.avoider"}
 # The override keys a study may sweep or fix: the scenario module's ``--set`` keys.
@@ -204,29 +209,7 @@ def load_study(name_or_path: str | Path) -> Study:
     Raises:
         StudyError: One line naming the file, the key and the expected value.
     """
-    text_source = str(name_or_path)
-    path = Path(name_or_path)
-    if path.suffix == ".toml" or path.exists() or "/" in text_source:
-        if not path.is_file():
-            raise StudyError(f"{text_source}: no such study file")
-        try:
-            text = path.read_text(encoding="utf-8")
-        except OSError as err:
-            raise StudyError(f"{text_source}: cannot read ({err.strerror})") from None
-        source, base_dir = text_source, path.resolve().parent
-    else:
-        resource = resources.files("khepera_mj") / "studies" / f"{text_source}.toml"
-        if not resource.is_file():
-            raise StudyError(
-                f"{text_source}: not a built-in study (built-ins: "
-                f"{', '.join(builtin_studies())}) and not a file"
-            )
-        text = resource.read_text(encoding="utf-8")
-        source, base_dir = f"builtin:{text_source}", None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as err:
-        raise StudyError(f"{source}: invalid TOML ({err})") from None
+    data, source, base_dir = read_toml(name_or_path, "studies", "study", StudyError)
     return parse_study(data, source, base_dir)
 
 
