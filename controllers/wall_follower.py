@@ -69,19 +69,27 @@ smallest body clearance; paper-s4 is discussed after the list.
    echo), and (b) once the heading has turned ``corner_turn_limit_rad`` towards the followed
    side since it last did. (a): an obstacle first seen ahead, with nothing beside, made the
    Far/Far cell turn towards the followed side, putting the obstacle on the other side, before
-   dF became Near (paper-s3's first box: a 0.5 m loop). Measured with (a) off: 5/9, 8.1 mm.
-   (b): once an obstacle is gone (paper-s4's moving one drove off), the cell circles at
-   B_v / B_w = 12 cm for ever (98 s of circling before these changes); after pi the robot
-   goes straight and the decision module can rejoin. (b) never triggers in the 12 episodes
-   at f5375ce (same numbers with it off); the kinematic test of a vanishing wall shows it.
+   dF became Near (paper-s3's first box: a loop of about 0.4 m with the first version).
+   Measured with (a) off: 5/9, 8.1 mm. (b): once an obstacle is gone (paper-s4's moving one
+   drove off), the cell circles at B_v / B_w = 12 cm for ever (98 s of it with the first
+   version and an earlier navigator); after pi the robot goes straight and the decision module
+   can rejoin. (b) never triggers in the 12 episodes at f5375ce (same numbers with it off);
+   the kinematic test of a vanishing wall shows it.
 
 With all four departures the 9 paper-s1..s3 episodes reach the goal with no contact (smallest
-clearance 10.0 mm); with all off (:meth:`WallFollowerParams.paper`): see the report; with the
-colleague's first version (departure 1 alone, unconditional): 5/9 and 20 contacts in
-paper-s3. paper-s4: the robot is hit by the moving obstacle (0.3 m/s, faster than the robot)
-in every configuration tried, also with the fuzzy avoider; the hits come from behind or the
-side while tracking right after the decision module ended the avoidance, which this module
-cannot see (see the lead's notes).
+clearance 10.0 mm). With all four off (:meth:`WallFollowerParams.paper`): 0/9, 216 contact
+events. With the colleague's first version (departure 1 alone, applied always): 5/9, and 977
+contact events in paper-s3. With the static
+unexpected obstacles moved along the route (``disturbances.obstacle_jitter = 0.1``, seeds
+1-4): 33/36 reached, no contact; the 3 misses are one layout (seed 3, every tracker) where the
+bottle sits 0.2 m from the end of a known wall: the follower, blind to known walls (the view
+holds unexpected hits only), heads into the gap, the shield holds v at 0 and the robot rocks.
+
+paper-s4 (a shuttle crossing the route at 0.3 m/s, faster than the robot): contacts in every
+configuration tried (7 over the 3 runs with the defaults), and also with the fuzzy avoider
+(2, 3 and 1 with the SMC, fuzzy and Kanayama trackers at f5375ce). All are broadside hits
+(the shuttle at 50-115 deg from the heading), mostly within 2 s after the decision module
+ended an avoidance; this module has no velocity input and cannot prevent them.
 
 Membership functions (the paper's Figs. 21-22 are lost; REFERENCE.md proposes dL_min about
 0.04 m, dL_max about 0.08 m, dF_min about 0.08 m):
