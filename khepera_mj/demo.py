@@ -13,6 +13,8 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from controllers.kinematics import unicycle_step
+from controllers.types import WheelSpeeds
 from khepera_mj.assets import scene_xml_path
 from khepera_mj.rendering import make_renderer, write_mp4
 
@@ -36,15 +38,9 @@ def eq1_pose(
     Returns:
         Final (x m, y m, heading rad); the heading is not wrapped.
     """
-    x, y, a = pose
-    v = 0.5 * (v_right_mps + v_left_mps)
-    w = (v_right_mps - v_left_mps) / wheel_base_m
-    if abs(w) < 1e-12:
-        return np.array([x + v * duration_s * math.cos(a), y + v * duration_s * math.sin(a), a])
-    a1 = a + w * duration_s
-    return np.array(
-        [x + v / w * (math.sin(a1) - math.sin(a)), y - v / w * (math.cos(a1) - math.cos(a)), a1]
-    )
+    end = unicycle_step(pose, WheelSpeeds(v_left_mps, v_right_mps), duration_s, wheel_base_m)
+    turned = (v_right_mps - v_left_mps) / wheel_base_m * duration_s
+    return np.array([end[0], end[1], pose[2] + turned])
 
 
 def run_demo(

@@ -9,6 +9,7 @@ import pytest
 from dm_control import composer, mjcf
 
 from khepera_mj import robot as robot_module
+from khepera_mj.demo import eq1_pose
 from khepera_mj.robot import KheperaIV
 
 DT = 0.002
@@ -16,15 +17,7 @@ DT = 0.002
 
 def _eq1_closed_form(pose, v_left, v_right, wheel_base, duration):
     """Eq. (1) integrated exactly for constant wheel speeds; heading not wrapped."""
-    x, y, a = pose
-    v = 0.5 * (v_right + v_left)
-    w = (v_right - v_left) / wheel_base
-    if abs(w) < 1e-12:
-        return np.array([x + v * duration * math.cos(a), y + v * duration * math.sin(a), a])
-    a1 = a + w * duration
-    return np.array(
-        [x + v / w * (math.sin(a1) - math.sin(a)), y - v / w * (math.cos(a1) - math.cos(a)), a1]
-    )
+    return eq1_pose(pose, v_left, v_right, wheel_base, duration)
 
 
 @pytest.mark.sim
