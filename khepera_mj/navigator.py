@@ -432,7 +432,9 @@ class Navigator:
         memory = self._memory
         self.moving_velocity_mps = moving_velocity
 
-        s_now = self.trajectory.sample(self.reference_time_s).s_m
+        sampled_from, sampled_at = self.trajectory, self.reference_time_s
+        current = self.trajectory.sample(self.reference_time_s)
+        s_now = current.s_m
         margin = p.robot_radius_m + p.path_margin_m
         rim_distance, bearing = self._polar(pose, memory)
 
@@ -458,7 +460,10 @@ class Navigator:
             and np.hypot(*(xy - self.goal_xy_m)) >= self.goal_tolerance_m
         ):
             self._approach_goal(xy)
-        reference = self.trajectory.sample(self.reference_time_s)
+        if self.trajectory is sampled_from and self.reference_time_s == sampled_at:
+            reference = current
+        else:  # resumed elsewhere, or a new reference to the goal
+            reference = self.trajectory.sample(self.reference_time_s)
         error = posture_error(pose, reference)
         obstacle_xy = None
         kept = 1.0
