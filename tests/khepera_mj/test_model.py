@@ -42,7 +42,12 @@ def test_models_dir_prefers_the_packaged_copy(tmp_path, monkeypatch):
     monkeypatch.setattr(assets.importlib.resources, "files", lambda package: packaged)
     assert assets.models_dir() == packaged / "models"
     (packaged / "models" / "khepera_iv.xml").unlink()
-    assert assets.models_dir() == Path(assets.__file__).resolve().parents[1] / "models"
+    checkout = Path(assets.__file__).resolve().parents[1] / "models"
+    if (checkout / "khepera_iv.xml").is_file():  # running from a source checkout
+        assert assets.models_dir() == checkout
+    else:  # an installed wheel: no checkout to fall back on, and the error says where it looked
+        with pytest.raises(FileNotFoundError, match=r"installed package.*checkout"):
+            assets.models_dir()
 
 
 def test_renderer_failure_names_the_debian_packages(scene, monkeypatch):

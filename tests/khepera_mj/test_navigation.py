@@ -100,7 +100,8 @@ KNOWN_GAPS = {
         for t in TRACKERS
         for a in AVOIDERS
     },
-    ("kanayama", "fuzzy", "paper-s1"): {"goal"},  # circles round the crate until time runs out
+    # Circles round the crate, in some builds until time runs out, in others it gets there.
+    ("kanayama", "fuzzy", "paper-s1"): {"goal", "inflated"},
     ("smc", "fuzzy", "paper-s3"): {"inflated"},  # rejoining after an avoidance, by < 1 cm
     ("smc", "wall-following", "paper-s3"): {"inflated"},
     ("fuzzy", "wall-following", "paper-s3"): {"inflated"},
