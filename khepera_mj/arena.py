@@ -214,12 +214,22 @@ def shape_centre(shape: Box | Circle) -> tuple[float, float]:
     return shape.x_m, shape.y_m
 
 
-def _recentre(shape: Box | Circle) -> Box | Circle:
+def shape_shifted(shape: Box | Circle, dx_m: float, dy_m: float) -> Box | Circle:
+    """The same shape moved by ``(dx_m, dy_m)`` (m)."""
     if isinstance(shape, Box):
-        hx = (shape.x_max_m - shape.x_min_m) / 2
-        hy = (shape.y_max_m - shape.y_min_m) / 2
-        return Box(-hx, -hy, hx, hy, name=shape.name)
-    return Circle(0.0, 0.0, shape.radius_m, name=shape.name)
+        return Box(
+            shape.x_min_m + dx_m,
+            shape.y_min_m + dy_m,
+            shape.x_max_m + dx_m,
+            shape.y_max_m + dy_m,
+            name=shape.name,
+        )
+    return Circle(shape.x_m + dx_m, shape.y_m + dy_m, shape.radius_m, name=shape.name)
+
+
+def _recentre(shape: Box | Circle) -> Box | Circle:
+    cx, cy = shape_centre(shape)
+    return shape_shifted(shape, -cx, -cy)
 
 
 def position_on_shuttle(path_m: np.ndarray, speed_mps: float, time_s: float) -> tuple[float, float]:

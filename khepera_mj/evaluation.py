@@ -120,8 +120,9 @@ def evaluate(
     wall = time.perf_counter() - start
     series = records_to_series(task.records)
     reached = task.goal_reached(env.physics)
-    metrics = compute_metrics(task, series, reached, seed, wall)
-    metrics["sim_steps"] = steps * task.physics_steps_per_control_step
+    metrics = compute_metrics(
+        task, series, reached, seed, wall, steps * task.physics_steps_per_control_step
+    )
     return EpisodeResult(metrics=metrics, series=series, task=task)
 
 
@@ -141,6 +142,7 @@ def compute_metrics(
     reached: bool,
     seed: int,
     wall_time_s: float,
+    sim_steps: int,
 ) -> dict[str, Any]:
     """The episode metrics (SI units).
 
@@ -206,7 +208,7 @@ def compute_metrics(
         "mean_slip_ratio": float(np.abs(finite_slip).mean()) if len(finite_slip) else 0.0,
         "max_slip_ratio": float(np.abs(finite_slip).max()) if len(finite_slip) else 0.0,
         "odometry_drift_m": drift,
-        "sim_steps": 0,
+        "sim_steps": int(sim_steps),
         "wall_time_s": float(wall_time_s),
     }
 

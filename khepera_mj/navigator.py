@@ -109,7 +109,8 @@ class DecisionParams:
 
     Attributes:
         robot_radius_m: The robot's body radius.
-        known_tolerance_m: A hit closer than this to a known obstacle or wall is on the map.
+        known_tolerance_m: A reading at least the map's expected range along the sensor minus
+            this is explained by the known map (a wall the robot planned around).
         path_margin_m: An unexpected point closer than robot radius plus this to the reference
             path blocks it.
         lookahead_m: How far along the reference, from the reference point, the blocking check

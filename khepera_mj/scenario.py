@@ -477,21 +477,11 @@ def _bounds(shape: Box | Circle) -> tuple[float, float, float, float]:
 def _describe(scenario: Scenario, shape: Box | Circle) -> str:
     for i, known in enumerate(scenario.known):
         if known is shape:
-            return f"known[{i}] {_shape_text(shape)}"
+            return f"known[{i}] {shape.label()}"
     for i, item in enumerate(scenario.unexpected):
         if item.shape is shape:
-            return f"unexpected[{i}] {_shape_text(shape)}"
-    return _shape_text(shape)
-
-
-def _shape_text(shape: Box | Circle) -> str:
-    label = f" '{shape.name}'" if shape.name else ""
-    if isinstance(shape, Box):
-        return (
-            f"box{label} [{shape.x_min_m:g}, {shape.y_min_m:g}, "
-            f"{shape.x_max_m:g}, {shape.y_max_m:g}]"
-        )
-    return f"circle{label} [{shape.x_m:g}, {shape.y_m:g}, {shape.radius_m:g}]"
+            return f"unexpected[{i}] {shape.label()}"
+    return shape.label()
 
 
 # ----------------------------------------------------------------------------------------------

@@ -27,7 +27,7 @@ from controllers.kinematics import posture_error, saturate_wheel_speeds
 from controllers.smc import SlidingModeTracker
 from controllers.types import WheelSpeeds
 from controllers.wall_follower import FuzzyWallFollower
-from khepera_mj.arena import PHYSICS_TIMESTEP_S, MazeArena, shape_centre
+from khepera_mj.arena import PHYSICS_TIMESTEP_S, MazeArena, shape_centre, shape_shifted
 from khepera_mj.localization import Odometry, OdometryParams
 from khepera_mj.navigator import DecisionParams, Mode, Navigator, SensorLayout
 from khepera_mj.robot import (
@@ -39,7 +39,7 @@ from khepera_mj.robot import (
 from khepera_mj.scenario import Scenario
 from planners.roadmap import Plan, PlannerParams, plan
 from planners.trajectory import ReferenceTrajectory
-from planners.world import Box, Circle, WorldMap
+from planners.world import WorldMap
 
 CONTROL_TIMESTEP_S = 0.02
 MAX_WHEEL_SPEED_MPS = 0.8
@@ -274,7 +274,7 @@ class NavigationTask(composer.Task):
                     p1 = self.trajectory.sample_at_arclength(
                         float(np.clip(s0 + ds, 0.0, self.trajectory.length_m))
                     )
-                    candidate = _shifted(shape, p1.x_m - p0.x_m, p1.y_m - p0.y_m)
+                    candidate = shape_shifted(shape, p1.x_m - p0.x_m, p1.y_m - p0.y_m)
                     if self._placement_ok(candidate):
                         placed = candidate
                         break
@@ -283,9 +283,7 @@ class NavigationTask(composer.Task):
         self._obstacle_map = self._physical_map(shapes)
 
     def _placement_ok(self, shape) -> bool:
-        known = WorldMap(
-            self.scenario.arena_size_m[0], self.scenario.arena_size_m[1], self.scenario.known
-        )
+        known = self.scenario.known_map
         cx, cy = shape_centre(shape)
         if known.clearance(np.array([[cx, cy]]))[0] < _footprint_radius(shape):
             return False
@@ -465,18 +463,6 @@ class NavigationTask(composer.Task):
 
     def get_discount(self, physics) -> float:
         return 0.0 if self.goal_reached(physics) else 1.0
-
-
-def _shifted(shape, dx: float, dy: float):
-    if isinstance(shape, Box):
-        return Box(
-            shape.x_min_m + dx,
-            shape.y_min_m + dy,
-            shape.x_max_m + dx,
-            shape.y_max_m + dy,
-            name=shape.name,
-        )
-    return Circle(shape.x_m + dx, shape.y_m + dy, shape.radius_m, name=shape.name)
 
 
 def _footprint_radius(shape) -> float:
