@@ -18,6 +18,7 @@ Sensor conventions (the real sensors' limits, see models/README.md):
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 
@@ -55,6 +56,27 @@ US_ANGLES_RAD = tuple(math.radians(a) for a in (-90.0, -45.0, 0.0, 45.0, 90.0))
 _SIDES = ("left", "right")
 # Below this rolling speed (m/s) the slip ratio is undefined and reads nan.
 _SLIP_MIN_ROLLING_MPS = 1e-6
+
+
+@dataclasses.dataclass(frozen=True)
+class _Handles:
+    """Indices of the robot's elements in one compiled model, looked up by name once.
+
+    The hot per-step reads (pose, rangefinders, encoders, slip) go straight to MjData's arrays
+    through these, because a `physics.bind` look-up per read costs more than the read itself.
+    """
+
+    model: object  # the MjModel these indices belong to
+    root_body_id: int
+    wheel_body_ids: np.ndarray
+    wheel_dof_adr: np.ndarray
+    actuator_ids: np.ndarray
+    ir_adr: np.ndarray
+    us_adr: np.ndarray
+    encoder_pos_adr: np.ndarray
+    encoder_vel_adr: np.ndarray
+    linvel_adr: int
+    angvel_adr: int
 
 
 def _check_range(name: str, value: float, low: float, high: float) -> float:
@@ -316,6 +338,28 @@ class KheperaIV(composer.Robot):
             self._mjcf_root.find("sensor", "base_angvel"),
         )
 
+    def _handles(self, physics) -> _Handles:
+        """The element indices for `physics`'s model, looked up through `physics.bind` once."""
+        cached = getattr(self, "_handles_cache", None)
+        if cached is not None and cached.model is physics.model.ptr:
+            return cached
+        linvel, angvel = self._velocity_sensors
+        handles = _Handles(
+            model=physics.model.ptr,
+            root_body_id=int(physics.bind(self.root_body).element_id),
+            wheel_body_ids=np.array(physics.bind(self.wheel_bodies).element_id),
+            wheel_dof_adr=np.array(physics.bind(self.wheel_joints).dofadr),
+            actuator_ids=np.array(physics.bind(self.actuators).element_id),
+            ir_adr=np.array(physics.bind(self.ir_beam_sensors).adr),
+            us_adr=np.array(physics.bind(self.us_beam_sensors).adr),
+            encoder_pos_adr=np.array(physics.bind(self.encoder_pos_sensors).adr),
+            encoder_vel_adr=np.array(physics.bind(self.encoder_vel_sensors).adr),
+            linvel_adr=int(physics.bind(linvel).adr),
+            angvel_adr=int(physics.bind(angvel).adr),
+        )
+        self._handles_cache = handles
+        return handles
+
     # -- Commands. ------------------------------------------------------------------------------
 
     def set_wheel_speeds(self, physics, v_left_mps: float, v_right_mps: float) -> None:
@@ -330,7 +374,8 @@ class KheperaIV(composer.Robot):
         if not np.all(np.isfinite(speeds)):
             raise ValueError(f"v_left_mps, v_right_mps: expected finite, got {speeds!r}")
         limit = self.max_wheel_speed_radps
-        physics.bind(self.actuators).ctrl = np.clip(speeds / self.wheel_radius_m, -limit, limit)
+        ctrl = np.clip(speeds / self.wheel_radius_m, -limit, limit)
+        physics.data.ptr.ctrl[self._handles(physics).actuator_ids] = ctrl
 
     # -- Pose. ----------------------------------------------------------------------------------
 
@@ -403,13 +448,15 @@ class KheperaIV(composer.Robot):
 
     def get_pose(self, physics) -> np.ndarray:
         """Returns (x m, y m, heading rad) of the base frame in the world; heading in (-pi, pi]."""
-        bound = physics.bind(self.root_body)
-        xpos, xmat = bound.xpos, bound.xmat
+        data, body = physics.data.ptr, self._handles(physics).root_body_id
+        xpos, xmat = data.xpos[body], data.xmat[body]
         return np.array([xpos[0], xpos[1], math.atan2(xmat[3], xmat[0])])
 
     def get_velocity(self, physics) -> tuple[float, float]:
         """Returns (forward speed m/s along the heading, yaw rate rad/s), world frame."""
-        linvel, angvel = (physics.bind(s).sensordata for s in self._velocity_sensors)
+        h, sensordata = self._handles(physics), physics.data.ptr.sensordata
+        linvel = sensordata[h.linvel_adr : h.linvel_adr + 3]
+        angvel = sensordata[h.angvel_adr : h.angvel_adr + 3]
         heading = self.get_pose(physics)[2]
         forward = linvel[0] * math.cos(heading) + linvel[1] * math.sin(heading)
         return float(forward), float(angvel[2])
@@ -418,7 +465,7 @@ class KheperaIV(composer.Robot):
 
     def read_ir(self, physics) -> np.ndarray:
         """IR distances from the rim (m), shape (8,); `inf` beyond the range or on a miss."""
-        raw = np.array(physics.bind(self.ir_beam_sensors).sensordata, dtype=float)
+        raw = physics.data.ptr.sensordata[self._handles(physics).ir_adr]
         ranges = np.where((raw < 0.0) | (raw > self.ir_max_range_m), np.inf, raw)
         return ranges.reshape(8, -1).min(axis=1)
 
@@ -430,16 +477,15 @@ class KheperaIV(composer.Robot):
         or three (axis and +-`us_beam_half_angle_rad`, nearest echo) when that is set. The
         real beam is about 85 deg wide at -6 dB, so an object off the rays is missed.
         """
-        raw = np.array(physics.bind(self.us_beam_sensors).sensordata, dtype=float)
+        raw = physics.data.ptr.sensordata[self._handles(physics).us_adr]
         raw = np.where(raw < 0.0, np.inf, raw).reshape(5, -1).min(axis=1)
         out = np.where(raw > self.us_max_range_m, np.inf, raw)
         return np.where(raw < self.us_min_range_m, US_OBJECT_NEAR_M, out)
 
     def read_encoders(self, physics) -> tuple[np.ndarray, np.ndarray]:
         """Returns (wheel angles rad (2,), wheel speeds rad/s (2,)), (left, right)."""
-        angles = np.array(physics.bind(self.encoder_pos_sensors).sensordata, dtype=float)
-        speeds = np.array(physics.bind(self.encoder_vel_sensors).sensordata, dtype=float)
-        return angles, speeds
+        h, sensordata = self._handles(physics), physics.data.ptr.sensordata
+        return sensordata[h.encoder_pos_adr], sensordata[h.encoder_vel_adr]
 
     def wheel_slip(self, physics) -> np.ndarray:
         """Longitudinal slip ratio of each wheel, (left, right).
@@ -449,21 +495,25 @@ class KheperaIV(composer.Robot):
         rolling, 1 a wheel spinning on the spot, negative a wheel skidding slower than the
         ground; `nan` when the wheel barely turns (|r * omega| < 1e-6 m/s).
         """
+        h = self._handles(physics)
         model, data = physics.model.ptr, physics.data.ptr
-        base = physics.bind(self.root_body)
-        base_id = int(base.element_id)
         velocity = np.zeros(6)
-        mujoco.mj_objectVelocity(model, data, mujoco.mjtObj.mjOBJ_XBODY, base_id, velocity, 0)
-        angular, linear = velocity[:3], velocity[3:]
-        xmat = np.asarray(base.xmat).reshape(3, 3)
-        forward = np.array([xmat[0, 0], xmat[1, 0], 0.0])
-        forward /= np.linalg.norm(forward)
-        centres = np.asarray(physics.bind(self.wheel_bodies).xpos)
-        contacts = centres - np.array([0.0, 0.0, self.wheel_radius_m])
-        ground = linear + np.cross(angular, contacts - np.asarray(base.xpos))
-        v_ground = ground @ forward
-        rolling = np.asarray(physics.bind(self.wheel_joints).qvel) * self.wheel_radius_m
+        mujoco.mj_objectVelocity(
+            model, data, mujoco.mjtObj.mjOBJ_XBODY, h.root_body_id, velocity, 0
+        )
+        wx, wy, wz, vx, vy, _ = velocity  # forward is horizontal: v_z does not count
+        xmat = data.xmat[h.root_body_id]
+        norm = math.hypot(xmat[0], xmat[3])
+        fx, fy = xmat[0] / norm, xmat[3] / norm
+        base = data.xpos[h.root_body_id]
         slip = np.full(2, np.nan)
-        turning = np.abs(rolling) >= _SLIP_MIN_ROLLING_MPS
-        slip[turning] = (rolling[turning] - v_ground[turning]) / np.abs(rolling[turning])
+        for i, (body, dof) in enumerate(zip(h.wheel_body_ids, h.wheel_dof_adr, strict=True)):
+            centre = data.xpos[body]
+            # The contact point's offset from the base origin, and its velocity v + w x r.
+            rx, ry = centre[0] - base[0], centre[1] - base[1]
+            rz = centre[2] - self.wheel_radius_m - base[2]
+            v_ground = (vx + wy * rz - wz * ry) * fx + (vy + wz * rx - wx * rz) * fy
+            rolling = data.qvel[dof] * self.wheel_radius_m
+            if abs(rolling) >= _SLIP_MIN_ROLLING_MPS:
+                slip[i] = (rolling - v_ground) / abs(rolling)
         return slip

@@ -331,7 +331,7 @@ class NavigationTask(composer.Task):
         self._command = WheelSpeeds(0.0, 0.0)
         self._applied = np.zeros(2)
         self.records = []
-        self._robot_geom_ids = None
+        self._is_robot_geom = None
 
     def _pose_estimate(self, physics) -> np.ndarray:
         if self.scenario.navigator.localization == "odometry":
@@ -416,16 +416,19 @@ class NavigationTask(composer.Task):
 
     def _update_contacts(self, physics) -> int:
         """Counts contact pairs (robot geom, non-floor geom) that were not touching before."""
-        if self._robot_geom_ids is None:
-            self._robot_geom_ids = np.array(
-                [physics.bind(g).element_id for g in self._robot.mjcf_model.find_all("geom")]
-            )
+        if self._is_robot_geom is None:
+            ids = [physics.bind(g).element_id for g in self._robot.mjcf_model.find_all("geom")]
+            self._is_robot_geom = np.zeros(physics.model.ngeom, dtype=bool)
+            self._is_robot_geom[ids] = True
             self._floor_id = physics.bind(self._arena.floor).element_id
         ncon = physics.data.ncon
-        g1 = physics.data.contact.geom1[:ncon]
-        g2 = physics.data.contact.geom2[:ncon]
-        robot1 = np.isin(g1, self._robot_geom_ids)
-        robot2 = np.isin(g2, self._robot_geom_ids)
+        if ncon == 0:
+            self._contact_pairs = set()
+            return 0
+        contact = physics.data.ptr.contact
+        g1, g2 = contact.geom1[:ncon], contact.geom2[:ncon]
+        robot1 = self._is_robot_geom[g1]
+        robot2 = self._is_robot_geom[g2]
         other = np.where(robot1, g2, g1)
         mask = (robot1 ^ robot2) & (other != self._floor_id)
         pairs = {(int(a), int(b)) for a, b in zip(g1[mask], g2[mask], strict=True)}

@@ -12,6 +12,7 @@ derivatives ``v_r'`` and ``w_r'`` the sliding-mode law needs. World frame, SI un
 
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass, field
 
@@ -69,6 +70,46 @@ def _positive(name: str, value: object, unit: str) -> float:
     return value
 
 
+class _ScalarCubic:
+    """A piecewise cubic evaluated one scalar at a time in plain Python.
+
+    scipy's BSpline / PPoly calls cost some microseconds each for a single point, and the
+    navigator samples the reference (7 evaluations) every control period; Horner's rule on
+    the same piecewise-polynomial coefficients gives the same values (to rounding) far faster.
+    """
+
+    def __init__(self, curve, breaks: NDArray[np.float64]) -> None:
+        """Takes the Taylor coefficients of ``curve`` (a scipy spline, called as
+        ``curve(u, nu)``) at the left end of each interval between increasing ``breaks``."""
+        x = np.asarray(breaks, dtype=np.float64)[:-1]
+        taylor = [np.asarray(curve(x, nu=k)).reshape(len(x), -1) / math.factorial(k)
+                  for k in range(3, -1, -1)]  # fmt: skip
+        self._x = [float(v) for v in x]
+        # Per interval: [(a, b, c, d) per output dimension] of a t^3 + b t^2 + c t + d.
+        self._c = [
+            [tuple(float(term[i, j]) for term in taylor) for j in range(taylor[0].shape[1])]
+            for i in range(len(x))
+        ]
+
+    def _piece(self, u: float) -> tuple[list, float]:
+        i = min(max(bisect.bisect_right(self._x, u) - 1, 0), len(self._x) - 1)
+        return self._c[i], u - self._x[i]
+
+    def value(self, u: float) -> list[float]:
+        """The value in each output dimension at ``u``."""
+        coeffs, t = self._piece(u)
+        return [((a * t + b) * t + c) * t + d for a, b, c, d in coeffs]
+
+    def derivatives(self, u: float) -> list[tuple[float, float, float, float]]:
+        """(value, first, second, third derivative) in each output dimension at ``u``."""
+        coeffs, t = self._piece(u)
+        return [
+            (((a * t + b) * t + c) * t + d, (3.0 * a * t + 2.0 * b) * t + c, 6.0 * a * t + 2.0 * b,
+             6.0 * a)
+            for a, b, c, d in coeffs
+        ]  # fmt: skip
+
+
 @dataclass(frozen=True, eq=False)
 class ReferenceTrajectory:
     """A time-parametrised reference along a clamped cubic B-spline.
@@ -95,6 +136,8 @@ class ReferenceTrajectory:
     _a: NDArray[np.float64] = field(init=False, repr=False)
     _t: NDArray[np.float64] = field(init=False, repr=False)
     _xy: NDArray[np.float64] = field(init=False, repr=False)
+    _fast_u: _ScalarCubic = field(init=False, repr=False)
+    _fast_p: _ScalarCubic = field(init=False, repr=False)
 
     @classmethod
     def from_control_points(
@@ -163,6 +206,8 @@ class ReferenceTrajectory:
             )
         # u(s) as a cubic Hermite interpolant with the exact slope du/ds = 1/|P'(u)|.
         set_(self, "_u_of_s", CubicHermiteSpline(s_tab, u_tab, 1.0 / sp, extrapolate=True))
+        set_(self, "_fast_u", _ScalarCubic(self._u_of_s, s_tab))
+        set_(self, "_fast_p", _ScalarCubic(spline, br))
 
         # Speed profile on a uniform arc-length grid.
         m = max(2, math.ceil(length * spm))
@@ -227,6 +272,8 @@ class ReferenceTrajectory:
 
     def positions_at_arclength(self, s_m: ArrayLike) -> NDArray[np.float64]:
         """Positions (..., 2) (m) at arc lengths ``s_m``."""
+        if np.ndim(s_m) == 0:
+            return np.array(self._position_scalar(float(s_m)))
         return self._spline(self.parameter_at_arclength(s_m))
 
     def _geometry(self, s_m: ArrayLike):
@@ -263,8 +310,29 @@ class ReferenceTrajectory:
         s = min(max(float(s_m), 0.0), self.length_m)
         return self._speed_time(s)[2]
 
+    def _position_scalar(self, s: float) -> tuple[float, float]:
+        """:meth:`positions_at_arclength` for one arc length, in plain floats."""
+        s = min(max(s, 0.0), float(self._u_of_s.x[-1]))
+        u = min(max(self._fast_u.value(s)[0], 0.0), 1.0)
+        x, y = self._fast_p.value(u)
+        return x, y
+
+    def _geometry_scalar(self, s: float) -> tuple[float, float, float, float, float]:
+        """:meth:`_geometry` for one arc length, in plain floats."""
+        s = min(max(s, 0.0), float(self._u_of_s.x[-1]))
+        u = min(max(self._fast_u.value(s)[0], 0.0), 1.0)
+        (x, dx, ddx, dddx), (y, dy, ddy, dddy) = self._fast_p.derivatives(u)
+        sp2 = dx * dx + dy * dy
+        sp = math.sqrt(sp2)
+        cross12 = dx * ddy - dy * ddx
+        cross13 = dx * dddy - dy * dddx
+        dot12 = dx * ddx + dy * ddy
+        kappa = cross12 / (sp2 * sp)
+        dkappa = (cross13 / (sp2 * sp) - 3.0 * cross12 * dot12 / (sp2 * sp2 * sp)) / sp
+        return x, y, math.atan2(dy, dx), kappa, dkappa  # eq. 8 for the heading
+
     def _make(self, t: float, s: float, v: float, dv: float) -> TrajectorySample:
-        x, y, heading, kappa, dkappa = (float(g) for g in self._geometry(s))
+        x, y, heading, kappa, dkappa = self._geometry_scalar(s)
         w = v * kappa  # eq. 7
         dw = dv * kappa + v * v * dkappa
         return TrajectorySample(t, s, x, y, heading, v, w, dv, dw, kappa)
@@ -321,8 +389,7 @@ class ReferenceTrajectory:
         k1 = math.floor(hi / ds)
         cand_s = np.concatenate([[lo], self._s[k0 : k1 + 1], [hi]])
         cand_xy = np.vstack(
-            [self.positions_at_arclength(lo)[None], self._xy[k0 : k1 + 1],
-             self.positions_at_arclength(hi)[None]]
+            [self._position_scalar(lo), self._xy[k0 : k1 + 1], self._position_scalar(hi)]
         )  # fmt: skip
         d2 = np.sum((cand_xy - q) ** 2, axis=1)
         best = int(np.argmin(d2))
@@ -330,7 +397,7 @@ class ReferenceTrajectory:
         a, b = max(lo, s_best - ds), min(hi, s_best + ds)
         if b > a:
             res = minimize_scalar(
-                lambda s: float(np.sum((self.positions_at_arclength(s) - q) ** 2)),
+                lambda s: _squared_distance(self._position_scalar(s), q),
                 bounds=(a, b),
                 method="bounded",
                 options={"xatol": 1e-9},
@@ -338,3 +405,7 @@ class ReferenceTrajectory:
             if res.fun < d_best:
                 s_best = float(res.x)
         return s_best
+
+
+def _squared_distance(p: tuple[float, float], q: NDArray[np.float64]) -> float:
+    return (p[0] - float(q[0])) ** 2 + (p[1] - float(q[1])) ** 2

@@ -231,8 +231,9 @@ class WorldMap:
                 t2 = (b[None, :, 2] - o[:, None, 0]) * inv[:, None, 0]
                 t3 = (b[None, :, 1] - o[:, None, 1]) * inv[:, None, 1]
                 t4 = (b[None, :, 3] - o[:, None, 1]) * inv[:, None, 1]
-                t1, t2 = np.nan_to_num(t1, nan=-np.inf), np.nan_to_num(t2, nan=np.inf)
-                t3, t4 = np.nan_to_num(t3, nan=-np.inf), np.nan_to_num(t4, nan=np.inf)
+                if not d.all():  # 0 * inf where a ray runs along a box side: inside the slab
+                    t1, t2 = np.nan_to_num(t1, nan=-np.inf), np.nan_to_num(t2, nan=np.inf)
+                    t3, t4 = np.nan_to_num(t3, nan=-np.inf), np.nan_to_num(t4, nan=np.inf)
                 near = np.maximum(np.minimum(t1, t2), np.minimum(t3, t4))
                 far = np.minimum(np.maximum(t1, t2), np.maximum(t3, t4))
                 hit = far >= np.maximum(near, 0.0)
