@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from scipy.integrate import quad
 
-from planners.bspline import breakpoints, speed
+from planners.bspline import breakpoints, curvature, curvature_derivative, speed
 from planners.trajectory import ReferenceTrajectory, TrajectorySample
 
 # An S-shaped path with tight and gentle bends (m).
@@ -83,6 +83,22 @@ def test_posture_and_rates_follow_the_spline(traj):
         assert p.heading_rad == pytest.approx(math.atan2(d1[1], d1[0]), abs=1e-12)  # eq. 8
         assert p.w_radps == pytest.approx(p.v_mps * p.curvature_1pm, abs=1e-12)  # eq. 7
         assert p.s_m == pytest.approx(s)
+
+
+def test_scalar_samples_agree_with_the_vectorised_spline_everywhere(traj):
+    # Samples are evaluated one at a time by a plain-Python path; it must agree with scipy's
+    # vectorised spline at random arc lengths, at every knot span boundary and at both ends.
+    knots_s = [float(traj.nearest_arclength(traj.spline(u))) for u in breakpoints(traj.spline)]
+    rng = np.random.default_rng(7)
+    for s in [0.0, traj.length_m, *knots_s, *rng.uniform(0.0, traj.length_m, 200)]:
+        p = traj.sample_at_arclength(s)
+        u = traj.parameter_at_arclength(np.array([s]))
+        np.testing.assert_allclose([p.x_m, p.y_m], traj.spline(u)[0], atol=1e-12)
+        np.testing.assert_allclose(traj.positions_at_arclength(s), traj.spline(u)[0], atol=1e-12)
+        assert p.curvature_1pm == pytest.approx(curvature(traj.spline, u)[0], abs=1e-9)
+        dkappa = curvature_derivative(traj.spline, u)[0]
+        assert p.dw_radps2 == pytest.approx(p.dv_mps2 * p.curvature_1pm + p.v_mps**2 * dkappa,
+                                            abs=1e-9)  # fmt: skip
 
 
 def test_time_derivatives_match_finite_differences(traj):
