@@ -342,10 +342,15 @@ class Navigator:
         axis = a + self._angles[usable]
         origins = np.column_stack((np.cos(axis), np.sin(axis))) * self.layout.rim_radius_m
         origins += (x, y)
-        fan = axis[:, None] + self._fans[usable][:, None] * np.array([0.0, 1.0, -1.0])
-        directions = np.stack((np.cos(fan), np.sin(fan)), axis=2).reshape(-1, 2)
-        expected = self.known_map.raycast(np.repeat(origins, 3, axis=0), directions)
-        expected = expected.reshape(-1, 3).min(axis=1)
+        fans = self._fans[usable]
+        if fans.any():
+            fan = axis[:, None] + fans[:, None] * np.array([0.0, 1.0, -1.0])
+            directions = np.stack((np.cos(fan), np.sin(fan)), axis=2).reshape(-1, 2)
+            expected = self.known_map.raycast(np.repeat(origins, 3, axis=0), directions)
+            expected = expected.reshape(-1, 3).min(axis=1)
+        else:  # single-ray sensors: the cone is its axis
+            directions = np.column_stack((np.cos(axis), np.sin(axis)))
+            expected = self.known_map.raycast(origins, directions)
         mask = np.zeros(len(ranges), dtype=bool)
         mask[usable] = ranges[usable] < expected - self.params.known_tolerance_m
         return mask
