@@ -20,6 +20,7 @@ from dm_control import composer
 from khepera_mj.navigator import Mode
 from khepera_mj.scenario import Scenario, apply_overrides, load_scenario
 from khepera_mj.task import NavigationTask, StepRecord
+from planners.world import distance_to_polyline
 
 MIN_ROLLING_SPEED_MPS = 0.02
 
@@ -163,7 +164,7 @@ def compute_metrics(
         else np.zeros(0)
     )
     path = task.trajectory.polyline(step_m=0.005)
-    cross = _distance_to_polyline(pose[:, :2], path) if len(t) else np.zeros(0)
+    cross = distance_to_polyline(pose[:, :2], path) if len(t) else np.zeros(0)
     steps = np.linalg.norm(np.diff(pose[:, :2], axis=0), axis=1) if len(t) > 1 else np.zeros(0)
     wheel = series["wheel_speed_mps"]
     variation = float(np.abs(np.diff(wheel, axis=0)).mean() / dt) if len(t) > 1 else 0.0
@@ -211,15 +212,3 @@ def compute_metrics(
         "sim_steps": int(sim_steps),
         "wall_time_s": float(wall_time_s),
     }
-
-
-def _distance_to_polyline(points: np.ndarray, polyline: np.ndarray) -> np.ndarray:
-    """Distance (m) from each point (N, 2) to a densely sampled polyline (M, 2), in chunks."""
-    out = np.empty(len(points))
-    for start in range(0, len(points), 256):
-        chunk = points[start : start + 256]
-        d = np.hypot(
-            chunk[:, None, 0] - polyline[None, :, 0], chunk[:, None, 1] - polyline[None, :, 1]
-        )
-        out[start : start + 256] = d.min(axis=1)
-    return out

@@ -39,7 +39,7 @@ from controllers.kinematics import (
 from controllers.types import ObstacleView, WheelSpeeds
 from khepera_mj.safety import ShieldParams, shield
 from planners.trajectory import ReferenceTrajectory, TrajectorySample
-from planners.world import WorldMap
+from planners.world import WorldMap, distance_to_polyline
 
 
 class Mode(enum.IntEnum):
@@ -404,7 +404,7 @@ class Navigator:
     def _blocked(self, segment: np.ndarray, points: np.ndarray, margin: float) -> bool:
         if len(points) == 0 or len(segment) == 0:
             return False
-        return _min_distance_to_polyline(points, segment) < margin
+        return float(distance_to_polyline(points, segment).min()) < margin
 
     # ------------------------------------------------------------------------------------------
     # The decision.
@@ -676,16 +676,3 @@ def _near(points: np.ndarray, xy: np.ndarray, radius: float) -> np.ndarray:
     if len(points) == 0:
         return points
     return points[np.hypot(*(points - xy).T) <= radius]
-
-
-def _min_distance_to_polyline(points: np.ndarray, polyline: np.ndarray) -> float:
-    """Smallest distance (m) from any of the points (N, 2) to a polyline (M, 2)."""
-    if len(polyline) == 1:
-        return float(np.hypot(*(points - polyline[0]).T).min())
-    a = polyline[:-1][None, :, :]
-    ab = np.diff(polyline, axis=0)[None, :, :]
-    ap = points[:, None, :] - a
-    denom = np.maximum((ab**2).sum(axis=2), 1e-18)
-    t = np.clip((ap * ab).sum(axis=2) / denom, 0.0, 1.0)
-    closest = a + t[..., None] * ab
-    return float(np.hypot(*(points[:, None, :] - closest).transpose(2, 0, 1)).min())

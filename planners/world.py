@@ -14,10 +14,11 @@ from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from scipy.spatial import cKDTree
 
 from planners.errors import InvalidEndpointError
 
-__all__ = ["Box", "Circle", "Obstacle", "WorldMap", "require_free"]
+__all__ = ["Box", "Circle", "Obstacle", "WorldMap", "distance_to_polyline", "require_free"]
 
 
 def _finite(name: str, value: object) -> float:
@@ -406,6 +407,57 @@ def _point_segment_distance(
     t = np.clip(t, 0.0, 1.0)
     q = a + t[:, None] * d - p
     return np.hypot(q[:, 0], q[:, 1])
+
+
+# Below this many point-vertex pairs, measuring every segment is cheaper than a k-d tree.
+_BRUTE_FORCE_PAIRS = 20_000
+
+
+def distance_to_polyline(points_xy: ArrayLike, polyline_xy: ArrayLike) -> NDArray[np.float64]:
+    """Exact distance (m) from each point to the nearest point of a polyline's segments.
+
+    For many pairs a k-d tree of the vertices bounds the search: a segment nearer than the
+    nearest vertex ``d_v`` has an end within ``d_v`` plus the longest segment, so only the
+    segments at the vertices in that ball are measured.
+
+    Args:
+        points_xy: Query points, shape (N, 2) (m).
+        polyline_xy: Polyline vertices, shape (M, 2), M >= 1 (m).
+
+    Returns:
+        Shape (N,).
+
+    Raises:
+        ValueError: If the polyline has no vertex.
+    """
+    p = np.asarray(points_xy, dtype=np.float64).reshape(-1, 2)
+    line = np.asarray(polyline_xy, dtype=np.float64).reshape(-1, 2)
+    if len(line) == 0:
+        raise ValueError("polyline_xy: expected at least one vertex, got none")
+    if len(line) == 1:
+        return np.hypot(*(p - line[0]).T)
+    if len(p) * len(line) <= _BRUTE_FORCE_PAIRS:
+        a, b = line[:-1], line[1:]
+        n, m = len(p), len(a)
+        gaps = _point_segment_distance(
+            np.repeat(p, m, axis=0), np.tile(a, (n, 1)), np.tile(b, (n, 1))
+        )
+        return gaps.reshape(n, m).min(axis=1) if n else np.zeros(0)
+    tree = cKDTree(line)
+    nearest, _ = tree.query(p)
+    longest = float(np.hypot(*np.diff(line, axis=0).T).max())
+    balls = tree.query_ball_point(p, nearest + longest + 1e-12)
+    counts = np.fromiter((len(b) for b in balls), dtype=np.intp, count=len(p))
+    vertex = np.concatenate([np.asarray(b, dtype=np.intp) for b in balls])
+    owner = np.repeat(np.arange(len(p)), counts)
+    segment = np.concatenate((vertex - 1, vertex))  # the segments either side of each vertex
+    owner = np.concatenate((owner, owner))
+    valid = (segment >= 0) & (segment < len(line) - 1)
+    segment, owner = segment[valid], owner[valid]
+    gaps = _point_segment_distance(p[owner], line[segment], line[segment + 1])
+    out = nearest.copy()
+    np.minimum.at(out, owner, gaps)
+    return out
 
 
 def _segment_box_distance(

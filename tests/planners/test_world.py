@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from planners.errors import InvalidEndpointError
-from planners.world import Box, Circle, WorldMap, require_free
+from planners.world import Box, Circle, WorldMap, distance_to_polyline, require_free
 
 
 def test_box_and_circle_validate():
@@ -118,3 +118,26 @@ def test_scaled_world_scales_clearance():
     np.testing.assert_allclose(big.clearance(2.5 * pts), 2.5 * world.clearance(pts), rtol=1e-12)
     with pytest.raises(ValueError, match="factor"):
         world.scaled(0.0)
+
+
+def test_distance_to_polyline_is_exact_between_vertices():
+    line = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0]])
+    points = np.array([[0.5, 0.3], [0.5, 0.0], [1.4, 0.5], [2.0, 2.0], [-3.0, -4.0]])
+    expected = [0.3, 0.0, 0.4, np.hypot(1.0, 1.0), 5.0]
+    np.testing.assert_allclose(distance_to_polyline(points, line), expected, atol=1e-15)
+    np.testing.assert_allclose(distance_to_polyline(points, line[:1]), np.hypot(*points.T))
+    with pytest.raises(ValueError, match="polyline_xy"):
+        distance_to_polyline(points, np.zeros((0, 2)))
+
+
+def test_distance_to_polyline_tree_search_agrees_with_every_segment():
+    # Enough pairs to take the k-d tree path; a wiggly path that comes back near itself.
+    rng = np.random.default_rng(3)
+    s = np.linspace(0.0, 6.0 * np.pi, 900)
+    line = np.column_stack((np.cos(s) * (1 + 0.02 * s), np.sin(2 * s)))
+    points = rng.uniform(-1.5, 1.5, (400, 2))
+    a, b = line[:-1], line[1:]
+    ab = b - a
+    t = np.clip(np.einsum("nmj,mj->nm", points[:, None] - a, ab) / (ab**2).sum(axis=1), 0, 1)
+    brute = np.hypot(*(a + t[..., None] * ab - points[:, None]).transpose(2, 0, 1)).min(axis=1)
+    np.testing.assert_allclose(distance_to_polyline(points, line), brute, atol=1e-12)
