@@ -14,6 +14,7 @@ through :mod:`importlib.resources`; :func:`load_scenario` takes either such a na
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import tomllib
 from collections.abc import Mapping, Sequence
@@ -146,9 +147,9 @@ class Scenario:
     disturbances: DisturbanceSection = DisturbanceSection()
     source: str = "<memory>"
 
-    @property
+    @functools.cached_property
     def known_map(self) -> WorldMap:
-        """The map the planner sees: arena bounds and the known obstacles only."""
+        """The map the planner sees: arena bounds and the known obstacles only (built once)."""
         return WorldMap(self.arena_size_m[0], self.arena_size_m[1], self.known)
 
     def replace(self, **changes: Any) -> Scenario:
