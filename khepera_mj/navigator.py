@@ -17,8 +17,14 @@ Each control period the :class:`Navigator`
    navigator's own reference clock, or the avoider (fuzzy or wall-following) on the nearest
    unexpected point.
 
-While avoiding, the reference clock stops ("the reference waits"); on the way back it restarts
-at the arc length where the robot rejoins, so the reference never jumps away from the robot.
+While avoiding, the reference clock stops ("the reference waits"). On the way back the reference
+becomes a *connector*: a straight segment from where the robot is to a join point on the
+planned path beyond the obstacle, then the rest of the path. The join point is the first one
+at or ahead of the nearest path point that is at least ``rejoin_lead_m`` away, whose connector
+keeps the body off the remembered unexpected points and outside the known obstacles' inflated
+region, and beyond which the path is clear. The tracker thus starts on its reference, at rest,
+instead of chasing a reference point that may lie behind the robot, across the obstacle or
+round a known corner.
 """
 
 from __future__ import annotations
@@ -132,6 +138,16 @@ class DecisionParams:
         exit_rule: ``clear-ahead`` (leave the avoidance once nothing is in the way: for the
             fuzzy avoider, which deflects the robot) or ``path-regained`` (leave once back on
             the reference beyond the obstacle, as Bug2 does: for the wall-follower).
+        rejoin_lead_m: The connector's join point is at least this far from the robot (unless
+            the path ends nearer), so the connector is a gentle approach, not a sharp turn.
+        rejoin_body_margin_m: The connector keeps the body this far from every remembered
+            unexpected point (or, from a point the robot is already nearer, no nearer).
+        rejoin_known_clearance_m: The connector keeps the robot's centre robot radius plus
+            this from the known map (the planner's clearance: outside the inflated region),
+            or, where the robot is already nearer, no nearer than it is.
+        rejoin_align_rad: Before it drives along the connector the robot turns in place
+            until its heading is within this of the connector's direction...
+        rejoin_turn_radps: ...at most this fast (rad/s).
     """
 
     robot_radius_m: float = 0.07
@@ -150,6 +166,11 @@ class DecisionParams:
     rejoin_distance_m: float = 0.06
     rejoin_progress_m: float = 0.1
     exit_rule: str = "clear-ahead"
+    rejoin_lead_m: float = 0.1
+    rejoin_body_margin_m: float = 0.02
+    rejoin_known_clearance_m: float = 0.05
+    rejoin_align_rad: float = math.radians(20.0)
+    rejoin_turn_radps: float = 1.5
 
     def __post_init__(self) -> None:
         if self.exit_rule not in EXIT_RULES:
@@ -164,9 +185,17 @@ class DecisionParams:
             raise ValueError(f"robot_radius_m: expected > 0, got {self.robot_radius_m!r}")
         if self.front_half_angle_rad > math.pi or self.exit_half_angle_rad > math.pi:
             raise ValueError("front_half_angle_rad, exit_half_angle_rad: expected <= pi")
+        if not 0.0 < self.rejoin_align_rad < math.pi:
+            raise ValueError(
+                f"rejoin_align_rad: expected in (0, pi), got {self.rejoin_align_rad!r}"
+            )
+        if self.rejoin_turn_radps <= 0:
+            raise ValueError(f"rejoin_turn_radps: expected > 0, got {self.rejoin_turn_radps!r}")
 
 
 UNSTICK_TURN_RADPS = 1.0
+JOIN_STEP_M = 0.02  # spacing of the candidate join points along the path
+CONNECTOR_STEP_M = 0.025  # spacing of the connector's control points (< 2 mm off the path)
 DEFAULT_SHIELD = ShieldParams()
 
 Controller = Callable[..., WheelSpeeds]
@@ -288,6 +317,7 @@ class Navigator:
         self.layout = layout or SensorLayout()
         self.params = params or DecisionParams()
         self.shield_params = shield_params
+        self._wheel_base_m = (shield_params or DEFAULT_SHIELD).wheel_base_m
         self._angles = self.layout.angles_rad
         self._max_ranges = self.layout.max_ranges_m
         self._fans = self.layout.beam_half_angles_rad
@@ -304,6 +334,8 @@ class Navigator:
         self.trajectory = self._planned_trajectory
         self._set_path()
         self.goal_approaches = 0
+        self.rejoins = 0
+        self._aligning = False
         self.mode = Mode.TRACKING
         self.reference_time_s = 0.0
         self._avoid_since_s = 0.0
@@ -441,7 +473,7 @@ class Navigator:
 
         if np.hypot(*(xy - self.goal_xy_m)) < self.goal_tolerance_m:
             self._set_mode(Mode.ARRIVED)
-        elif self.mode == Mode.TRACKING:
+        elif self.mode == Mode.TRACKING and not self._aligning:
             if self._threat(memory, rim_distance, bearing, s_now, margin):
                 self._set_mode(Mode.AVOIDING)
                 self._avoid_since_s = time_s
@@ -451,7 +483,11 @@ class Navigator:
         ):
             s_rejoin = self._exit_point(xy, s_now, memory, rim_distance, bearing, margin)
             if s_rejoin is not None:
-                self.reference_time_s = self.trajectory.time_at_arclength(s_rejoin)
+                s_join, connect = s_rejoin
+                if connect:
+                    self._connect(xy, s_join)
+                else:
+                    self.reference_time_s = self.trajectory.time_at_arclength(s_join)
                 self._set_mode(Mode.TRACKING)
                 _reset(self.tracker)
 
@@ -476,7 +512,14 @@ class Navigator:
                 view = self._view(pose, ranges_m, unexpected, obstacle, s_now)
                 wheels = self.avoider(pose, view, dt_s)
                 obstacle_xy = view.obstacle_xy_m
+            elif self._aligning and abs(error[2]) > p.rejoin_align_rad:
+                # Turning in place towards the connector (the reference waits at its start):
+                # it moves the round body into nothing, so no threat check is needed meanwhile.
+                view = None
+                turn = float(np.clip(3.0 * error[2], -p.rejoin_turn_radps, p.rejoin_turn_radps))
+                wheels = wheel_speeds_from_unicycle(0.0, turn, self._wheel_base_m)
             else:
+                self._aligning = False
                 view = None
                 wheels = self.tracker(pose, reference, dt_s)
                 self.reference_time_s += dt_s
@@ -588,33 +631,116 @@ class Navigator:
         rim_distance: np.ndarray,
         bearing: np.ndarray,
         margin: float,
-    ) -> float | None:
-        """The arc length to resume tracking from, or ``None`` to keep avoiding.
+    ) -> tuple[float, bool] | None:
+        """Where to resume tracking, or ``None`` to keep avoiding.
 
-        The reference resumes at the nearest point at or ahead of where it waited. With the
-        ``clear-ahead`` rule (for a reactive avoider that deflects the robot) that happens as
-        soon as no remembered point is in the way; with ``path-regained`` (for a contour
-        follower, as in Bug2) the robot must also be back on the reference, beyond where it
-        left it, with the reference ahead clear.
+        With the ``clear-ahead`` rule (for a reactive avoider that deflects the robot) the
+        avoidance ends as soon as no remembered point is in the way; with ``path-regained``
+        (for a contour follower, as in Bug2) the robot must also be back on the reference,
+        beyond where it left it, with the reference ahead clear. Either way the robot then
+        needs a clear connector to the path (see :meth:`_join_point`).
+
+        Returns:
+            ``(s_m, connect)``: the arc length to resume at, and whether to reach it through a
+            connector (``False`` only when nothing unexpected is remembered and no connector
+            is clear: the reference then resumes at the nearest point, as planned).
         """
         p = self.params
+        s_end = s_wait + p.rejoin_search_m
         s_near = float(self.trajectory.nearest_arclength(xy, s_wait, p.rejoin_search_m))
         if len(memory) == 0:
-            return s_near
+            s_join = self._join_point(xy, s_near, s_end, memory, margin)
+            return (s_near, False) if s_join is None else (s_join, True)
         in_way = (rim_distance < p.exit_range_m) & (np.abs(bearing) < p.exit_half_angle_rad)
         if in_way.any():
             return None
-        if p.exit_rule == "clear-ahead":
-            return s_near
-        on_path = np.hypot(*(self.trajectory.positions_at_arclength(s_near) - xy))
-        window = self._path_between(s_near, s_near + p.rejoin_window_m)
-        if (
-            on_path <= p.rejoin_distance_m
-            and s_near >= s_wait + p.rejoin_progress_m
-            and not self._blocked(window, memory, margin)
-        ):
-            return s_near
+        if p.exit_rule == "path-regained":
+            on_path = np.hypot(*(self.trajectory.positions_at_arclength(s_near) - xy))
+            window = self._path_between(s_near, s_near + p.rejoin_window_m)
+            if (
+                on_path > p.rejoin_distance_m
+                or s_near < s_wait + p.rejoin_progress_m
+                or self._blocked(window, memory, margin)
+            ):
+                return None
+        s_join = self._join_point(xy, s_near, s_end, memory, margin)
+        return None if s_join is None else (s_join, True)
+
+    def _join_point(
+        self, xy: np.ndarray, s_from: float, s_to: float, memory: np.ndarray, margin: float
+    ) -> float | None:
+        """The first arc length in ``[s_from, s_to]`` the robot can rejoin the path at.
+
+        A candidate is at least ``rejoin_lead_m`` from the robot (or the path's end); the
+        straight connector from the robot to it keeps the body ``rejoin_body_margin_m`` from
+        the remembered points and the centre ``rejoin_known_clearance_m`` beyond the robot's
+        radius from the known map, never coming nearer to either than the robot already is;
+        and the path for ``rejoin_window_m`` beyond it is clear of the remembered points.
+        """
+        p = self.params
+        length = self.trajectory.length_m
+        s_to = min(s_to, length)
+        if s_to < s_from:
+            return None
+        candidates = np.arange(s_from, s_to + 1e-9, JOIN_STEP_M)
+        if s_to >= length and candidates[-1] < length:
+            candidates = np.append(candidates, length)
+        ends = self.trajectory.positions_at_arclength(candidates)
+        reach = np.hypot(*(ends - xy).T)
+        lead = min(p.rejoin_lead_m, float(reach[-1])) if s_to >= length else p.rejoin_lead_m
+        far = reach >= lead - 1e-9
+        if not far.any():
+            return None
+        candidates, ends = candidates[far], ends[far]
+        # The connectors, sampled every centimetre at most: (C, K, 2).
+        k = max(2, math.ceil(float(reach.max()) / 0.01) + 1)
+        fractions = np.linspace(0.0, 1.0, k)[None, :, None]
+        samples = xy + fractions * (ends - xy)[:, None, :]
+        here = float(self.known_map.clearance(xy[None])[0])
+        needed = min(p.robot_radius_m + p.rejoin_known_clearance_m, here) - 1e-6
+        ok = (self.known_map.clearance(samples) >= needed).all(axis=1)
+        if len(memory):
+            body = p.robot_radius_m + p.rejoin_body_margin_m
+            rel = memory - xy
+            now = np.hypot(*rel.T)  # (M,)
+            gaps = np.hypot(*(samples[:, :, None, :] - memory[None, None]).transpose(3, 0, 1, 2))
+            gaps = gaps.min(axis=1)  # (C, M)
+            ok &= (gaps >= np.minimum(body, now)[None] - 1e-6).all(axis=1)
+            # Once the robot faces along the connector, a point in its front cone within the
+            # path margin would start a new avoidance (see _threat): none may be there.
+            direction = np.arctan2(*(ends - xy)[:, ::-1].T)
+            relative = wrap_angle(np.arctan2(rel[:, 1], rel[:, 0])[None] - direction[:, None])
+            front = np.abs(np.asarray(relative)) < p.front_half_angle_rad
+            ok &= ~(front & (gaps < margin)).any(axis=1)
+        for s_join in candidates[ok]:
+            window = self._path_between(s_join, s_join + p.rejoin_window_m)
+            if not self._blocked(window, memory, margin):
+                return float(s_join)
         return None
+
+    def _connect(self, xy: np.ndarray, s_join: float) -> None:
+        """A new reference from the robot, straight to the path at ``s_join``, then along the
+        rest of the path to the goal (at the same speed limits, starting at rest)."""
+        old = self.trajectory
+        end = old.positions_at_arclength(s_join)
+        chord = float(np.hypot(*(end - xy)))
+        n = max(3, math.ceil(chord / CONNECTOR_STEP_M))
+        lead_in = xy + np.linspace(0.0, 1.0, n + 1)[:, None] * (end - xy)
+        rest = np.arange(s_join + CONNECTOR_STEP_M, old.length_m, CONNECTOR_STEP_M)
+        last = rest[-1] if len(rest) else s_join
+        if old.length_m - last > 0.2 * CONNECTOR_STEP_M:
+            rest = np.append(rest, old.length_m)
+        points = np.vstack((lead_in, old.positions_at_arclength(rest)))
+        self.trajectory = ReferenceTrajectory.from_control_points(
+            points,
+            speed_mps=old.speed_mps,
+            max_accel_mps2=old.max_accel_mps2,
+            max_yaw_rate_radps=old.max_yaw_rate_radps,
+        )
+        self._set_path()
+        self.reference_time_s = 0.0
+        self.rejoins += 1
+        self._aligning = True
 
     def _view(
         self,

@@ -138,7 +138,8 @@ class NavigationTask(composer.Task):
         self.autopilot = autopilot
         self.contact_penalty = float(contact_penalty)
         self._decision = decision or DecisionParams(
-            exit_rule="path-regained" if self.avoider_name == "wall-following" else "clear-ahead"
+            exit_rule="path-regained" if self.avoider_name == "wall-following" else "clear-ahead",
+            rejoin_known_clearance_m=scenario.planner.clearance_m,
         )
         self._arena = MazeArena(scenario, quality=quality_rendering)
         disturb = scenario.disturbances
