@@ -648,21 +648,26 @@ class Navigator:
         p = self.params
         s_end = s_wait + p.rejoin_search_m
         s_near = float(self.trajectory.nearest_arclength(xy, s_wait, p.rejoin_search_m))
+        if p.exit_rule == "clear-ahead":
+            # A reactive avoider leaves the robot wherever it deflected it; waiting for a clear
+            # connector beyond the obstacle only lets it drive farther away (measured: slower
+            # runs, missed goals), so the tracker resumes at the nearest point, as planned.
+            in_way = (rim_distance < p.exit_range_m) & (np.abs(bearing) < p.exit_half_angle_rad)
+            return None if len(memory) and in_way.any() else (s_near, False)
         if len(memory) == 0:
             s_join = self._join_point(xy, s_near, s_end, memory, margin)
             return (s_near, False) if s_join is None else (s_join, True)
         in_way = (rim_distance < p.exit_range_m) & (np.abs(bearing) < p.exit_half_angle_rad)
         if in_way.any():
             return None
-        if p.exit_rule == "path-regained":
-            on_path = np.hypot(*(self.trajectory.positions_at_arclength(s_near) - xy))
-            window = self._path_between(s_near, s_near + p.rejoin_window_m)
-            if (
-                on_path > p.rejoin_distance_m
-                or s_near < s_wait + p.rejoin_progress_m
-                or self._blocked(window, memory, margin)
-            ):
-                return None
+        on_path = np.hypot(*(self.trajectory.positions_at_arclength(s_near) - xy))
+        window = self._path_between(s_near, s_near + p.rejoin_window_m)
+        if (
+            on_path > p.rejoin_distance_m
+            or s_near < s_wait + p.rejoin_progress_m
+            or self._blocked(window, memory, margin)
+        ):
+            return None
         s_join = self._join_point(xy, s_near, s_end, memory, margin)
         return None if s_join is None else (s_join, True)
 

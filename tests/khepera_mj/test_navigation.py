@@ -102,9 +102,9 @@ KNOWN_GAPS = {
     },
     # Circles round the crate, in some builds until time runs out, in others it gets there.
     ("kanayama", "fuzzy", "paper-s1"): {"goal", "inflated"},
-    ("smc", "fuzzy", "paper-s3"): {"inflated"},  # rejoining after an avoidance, by < 1 cm
-    ("smc", "wall-following", "paper-s3"): {"inflated"},
-    ("fuzzy", "wall-following", "paper-s3"): {"inflated"},
+    # Resuming at the nearest path point after a fuzzy-avoider deflection (clear-ahead rule),
+    # the tracker's transient cuts into an inflated region by up to 4 cm.
+    ("smc", "fuzzy", "paper-s3"): {"inflated"},
 }
 
 
