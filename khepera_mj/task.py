@@ -326,8 +326,9 @@ class NavigationTask(composer.Task):
         self._contact_pairs: set[tuple[int, int]] = set()
         self.contact_events = 0
         self._new_contacts = 0
-        self._progress_s = 0.0
-        self._last_progress_s = 0.0
+        # Distance left along the reference being followed (m), and which reference that is.
+        self._remaining_m = self._last_remaining_m = None
+        self._followed = None
         self._mode = Mode.TRACKING
         self._command = WheelSpeeds(0.0, 0.0)
         self._applied = np.zeros(2)
@@ -362,7 +363,11 @@ class NavigationTask(composer.Task):
         self._last_reference = np.array(
             [ref.x_m, ref.y_m, ref.heading_rad, ref.v_mps, ref.w_radps, ref.s_m]
         )
-        self._progress_s = ref.s_m
+        followed = self.navigator.trajectory
+        remaining = followed.length_m - ref.s_m
+        if followed is not self._followed:  # a new reference (connector, goal approach)
+            self._followed, self._last_remaining_m = followed, remaining
+        self._remaining_m = remaining
         self._command = saturate_wheel_speeds(
             WheelSpeeds(float(wheels[0]), float(wheels[1])), MAX_WHEEL_SPEED_MPS
         )
@@ -450,8 +455,15 @@ class NavigationTask(composer.Task):
         return clearance - self._robot.body_radius_m
 
     def get_reward(self, physics) -> float:
-        progress = self._progress_s - self._last_progress_s
-        self._last_progress_s = self._progress_s
+        """Metres of progress along the reference this period, minus ``contact_penalty`` per
+        new contact. Progress is the decrease of the distance left along the reference being
+        followed; when the navigator replaces it (a rejoin connector, a goal approach) the
+        count goes on from the new one, without a jump."""
+        if self._remaining_m is None:
+            progress = 0.0
+        else:
+            progress = self._last_remaining_m - self._remaining_m
+            self._last_remaining_m = self._remaining_m
         return float(progress - self.contact_penalty * self._new_contacts)
 
     def goal_reached(self, physics) -> bool:

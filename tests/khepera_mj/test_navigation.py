@@ -257,3 +257,24 @@ def test_cli_bad_input_is_one_line_and_exit_2(tmp_path, args, fragment):
     assert fragment in lines[0]
     assert "Traceback" not in proc.stderr
     assert not list(tmp_path.iterdir())
+
+
+@pytest.mark.parametrize(
+    ("name", "avoider"), [("paper-tracking", "fuzzy"), ("paper-s3", "wall-following")]
+)
+def test_reward_is_progress_along_the_reference_without_jumps(name, avoider):
+    # Without contacts the reward never goes negative, not even when the wall-follower's rejoin
+    # replaces the reference by a connector; on the tracking scenario it sums to the path.
+    env = load(name, avoider=avoider)
+    timestep = env.reset()
+    rewards = []
+    while not timestep.last():
+        timestep = env.step(np.zeros(2))
+        rewards.append(timestep.reward)
+    task = env.task
+    assert task.contact_events == 0
+    assert min(rewards) > -1e-9
+    if name == "paper-tracking":
+        assert sum(rewards) == pytest.approx(task.trajectory.length_m, abs=0.06)
+    else:
+        assert task.navigator.rejoins > 0
