@@ -12,7 +12,7 @@ from controllers.types import WheelSpeeds
 from khepera_mj.navigator import DecisionParams, MotionEstimate, Navigator, SensorLayout
 from khepera_mj.safety import ShieldParams, predicted_positions, shield
 from planners.trajectory import ReferenceTrajectory
-from planners.world import Box, WorldMap
+from planners.world import Box, WorldMap, distance_to_polyline
 
 WORLD = WorldMap(3.0, 2.0, (Box(1.4, 0.0, 1.6, 0.6),))
 
@@ -146,3 +146,21 @@ def test_bad_parameters_are_value_errors_naming_the_field():
         SensorLayout(rim_radius_m=0.0)
     with pytest.raises(ValueError, match="horizon_s"):
         ShieldParams(horizon_s=0.0)
+
+
+def test_the_wall_follower_rejoins_through_a_clear_connector_turning_in_place_first():
+    nav = straight_navigator(exit_rule="path-regained")
+    nav.reference_time_s = nav.trajectory.time_at_arclength(0.5)
+    ranges = no_echo()
+    ranges[0] = 0.12  # an unexpected point on the path at x = 0.99
+    assert nav.step(np.array([0.8, 1.0, 0.0]), ranges, 0.0, 0.02).mode.name == "AVOIDING"
+    obstacle = nav.unexpected_points(np.array([0.8, 1.0, 0.0]), ranges)
+    # Round it: back on the path 0.2 m beyond, but facing away from it (up).
+    out = nav.step(np.array([1.2, 1.02, math.pi / 2]), no_echo(), 1.0, 0.02)
+    assert out.mode.name == "TRACKING" and nav.rejoins == 1
+    v, w = unicycle_from_wheel_speeds(out.wheels, 0.1054)
+    assert v == pytest.approx(0.0, abs=1e-12) and w < 0  # turns clockwise to face +x first
+    path = nav.trajectory.polyline(0.01)
+    np.testing.assert_allclose(path[0], [1.2, 1.02], atol=1e-9)  # starts at the robot...
+    np.testing.assert_allclose(path[-1], [2.7, 1.0], atol=1e-9)  # ...ends at the goal
+    assert distance_to_polyline(obstacle, path).min() > 0.07 + 0.02  # body margin kept
