@@ -30,11 +30,14 @@ SPREAD_METRICS = (
 )
 """Metrics summarised by median, quartiles and inter-quartile range."""
 
+RATE_METRICS = ("success_rate", "collision_rate")
+"""Fractions of the episodes (drawn without a band): medians of rare counts would read 0."""
+
 FIGURE_PANELS = (
     ("success_rate", "success rate", 1.0),
     ("tracking_rmse_m", "tracking RMSE (mm)", 1000.0),
     ("travel_time_s", "travel time (s)", 1.0),
-    ("collisions", "collisions per episode", 1.0),
+    ("collision_rate", "episodes with a contact", 1.0),
     ("mean_slip_ratio", "mean |slip ratio|", 1.0),
     ("odometry_drift_m", "odometry drift at the end (mm)", 1000.0),
 )
@@ -256,8 +259,8 @@ def plot_study(
                 med, low, high = [], [], []
                 for x in xs:
                     at = [r for r in group if float(r[axis]) == x]
-                    if metric == "success_rate":
-                        s = _group_stats(at)["success_rate"] if at else None
+                    if metric in RATE_METRICS:
+                        s = _group_stats(at)[metric] if at else None
                         med.append(s if s is not None else math.nan)
                         low.append(math.nan)
                         high.append(math.nan)
@@ -269,7 +272,7 @@ def plot_study(
                 panel.plot(
                     xs, med, marker="o", color=colour, linestyle=style_of[combo], label=label
                 )
-                if metric != "success_rate":
+                if metric not in RATE_METRICS:
                     panel.fill_between(xs, low, high, color=colour, alpha=0.15, linewidth=0)
         log_x = min(xs) > 0 and max(xs) / min(xs) >= 10
         for panel, (_, ylabel, _) in zip(panels.flat, FIGURE_PANELS, strict=True):
@@ -280,9 +283,14 @@ def plot_study(
                 panel.set_xticks(xs, [f"{x:g}" for x in xs])
                 panel.minorticks_off()
             panel.grid(True, alpha=0.3)
-        panels.flat[0].set_ylim(-0.05, 1.05)
+        for panel, (metric, _, _) in zip(panels.flat, FIGURE_PANELS, strict=True):
+            if metric in RATE_METRICS:
+                panel.set_ylim(-0.05, 1.05)
         panels.flat[0].legend(fontsize=8)
-        fig.suptitle(f"{study}: metrics against {axis} (median, band: inter-quartile range)")
+        fig.suptitle(
+            f"{study}: metrics against {axis} (median, band: inter-quartile range; rates are"
+            " fractions of the episodes)"
+        )
         path = figure_dir / f"{study}_{axis}.png"
         fig.savefig(path, dpi=110)
         plt.close(fig)
