@@ -150,7 +150,8 @@ def compute_metrics(
     ``tracking_*`` are distances to the reference *point* while tracking; ``cross_track_rmse_m``
     is the distance to the reference *path*; ``wheel_speed_variation`` is the mean absolute rate
     of change of both measured wheel speeds (m/s^2), the paper's "stability of the two wheel
-    velocities".
+    velocities", and ``reference_wheel_speed_variation`` the same for the wheel speeds the
+    reference's (v_r, w_r) ask for: what a tracker that followed it exactly would show.
     """
     scenario = task.scenario
     t = series["time_s"]
@@ -168,6 +169,15 @@ def compute_metrics(
     steps = np.linalg.norm(np.diff(pose[:, :2], axis=0), axis=1) if len(t) > 1 else np.zeros(0)
     wheel = series["wheel_speed_mps"]
     variation = float(np.abs(np.diff(wheel, axis=0)).mean() / dt) if len(t) > 1 else 0.0
+    # The same for the wheel speeds the reference itself implies, (v_r -+ w_r L / 2).
+    half_track = 0.5 * task.robot.wheel_base_m
+    ref = series["reference"]
+    ref_wheel = (
+        np.column_stack((ref[:, 3] - half_track * ref[:, 4], ref[:, 3] + half_track * ref[:, 4]))
+        if len(t)
+        else np.zeros((0, 2))
+    )
+    ref_variation = float(np.abs(np.diff(ref_wheel, axis=0)).mean() / dt) if len(t) > 1 else 0.0
     # Slip ratios are only meaningful while the wheel rolls: below 2 cm/s rim speed the ratio
     # divides by almost nothing.
     slip = series["slip"]
@@ -206,6 +216,7 @@ def compute_metrics(
         "avoidance_time_s": float(np.count_nonzero(mode == Mode.AVOIDING) * dt),
         "mode_switches": switches,
         "wheel_speed_variation": variation,
+        "reference_wheel_speed_variation": ref_variation,
         "mean_slip_ratio": float(np.abs(finite_slip).mean()) if len(finite_slip) else 0.0,
         "max_slip_ratio": float(np.abs(finite_slip).max()) if len(finite_slip) else 0.0,
         "odometry_drift_m": drift,

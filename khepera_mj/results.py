@@ -25,30 +25,44 @@ def _fmt(value: Any, scale: float = 1.0, digits: int = 1, unit: str = "") -> str
     return f"{value * scale:.{digits}f}{unit}"
 
 
+PAPER_ROUTE = {"planner.shortcut": False}
+"""Overrides that give the paper's own planner (no shortcutting of the Dijkstra route)."""
+
+
 def collect(
     run: Callable[..., dict[str, Any]] | None = None,
     progress: Callable[[str], None] | None = None,
 ) -> dict[str, Any]:
     """Runs every episode the claims need and returns their metrics, keyed by name.
 
+    The tracking claims are measured on two references: the default route (the optimum found
+    by shortcutting: straight stretches and tight arcs) and the paper's own planner's route
+    (a B-spline through the roadmap nodes, keyed ``paper-tracking@paper-route``).
+
     Args:
-        run: ``run(scenario, tracker, avoider) -> metrics``; default: a headless episode.
+        run: ``run(scenario, tracker, avoider, overrides) -> metrics``; default: a headless
+            episode.
         progress: Called with a label before each episode.
     """
     if run is None:
         from khepera_mj.evaluation import evaluate
 
-        def run(scenario: str, tracker: str, avoider: str) -> dict[str, Any]:
-            return evaluate(scenario, tracker=tracker, avoider=avoider, seed=0).metrics
+        def run(scenario: str, tracker: str, avoider: str, overrides: dict) -> dict[str, Any]:
+            return evaluate(
+                scenario, tracker=tracker, avoider=avoider, seed=0, overrides=overrides
+            ).metrics
 
-    wanted = [("paper-tracking", t, "fuzzy") for t in ("smc", "fuzzy", "kanayama")]
+    wanted = [("paper-tracking", t, "fuzzy", "", {}) for t in ("smc", "fuzzy", "kanayama")]
+    wanted += [
+        ("paper-tracking", t, "fuzzy", "@paper-route", PAPER_ROUTE) for t in ("smc", "fuzzy")
+    ]
     for scenario in ("paper-s1", "paper-s2", "paper-s3", "paper-s4"):
-        wanted += [(scenario, "smc", a) for a in ("fuzzy", "wall-following")]
+        wanted += [(scenario, "smc", a, "", {}) for a in ("fuzzy", "wall-following")]
     out: dict[str, Any] = {}
-    for scenario, tracker, avoider in wanted:
+    for scenario, tracker, avoider, variant, overrides in wanted:
         if progress is not None:
-            progress(f"{scenario} {tracker} + {avoider}")
-        out[f"{scenario}/{tracker}/{avoider}"] = run(scenario, tracker, avoider)
+            progress(f"{scenario}{variant} {tracker} + {avoider}")
+        out[f"{scenario}{variant}/{tracker}/{avoider}"] = run(scenario, tracker, avoider, overrides)
     out["plans"] = _plans()
     return out
 
@@ -75,30 +89,47 @@ def markdown(data: dict[str, Any]) -> str:
     smc = data["paper-tracking/smc/fuzzy"]
     fuzzy = data["paper-tracking/fuzzy/fuzzy"]
     kan = data["paper-tracking/kanayama/fuzzy"]
+    psmc = data["paper-tracking@paper-route/smc/fuzzy"]
+    pfuzzy = data["paper-tracking@paper-route/fuzzy/fuzzy"]
+
+    def mm(m: dict[str, Any], key: str) -> str:
+        return f"{_fmt(m[key], 1000)} mm"
+
+    def accel(m: dict[str, Any]) -> str:
+        return f"{_fmt(m['wheel_speed_variation'], 1, 3)}"
+
+    steadier = [a["wheel_speed_variation"] < b["wheel_speed_variation"] for a, b in
+                ((smc, fuzzy), (psmc, pfuzzy))]  # fmt: skip
     rows = [
         "| paper's claim | paper's figure | measured here | holds? |",
         "| --- | --- | --- | --- |",
         (
             "| SMC tracks the reference more precisely than the fuzzy tracker (tracking-only "
             "scenario) | errors smaller and steadier (Figs. 15, 18) | RMS error to the reference "
-            f"point: SMC {_fmt(smc['tracking_rmse_m'], 1000)} mm, fuzzy "
-            f"{_fmt(fuzzy['tracking_rmse_m'], 1000)} mm (Kanayama "
-            f"{_fmt(kan['tracking_rmse_m'], 1000)} mm); to the path: SMC "
-            f"{_fmt(smc['cross_track_rmse_m'], 1000)} mm, fuzzy "
-            f"{_fmt(fuzzy['cross_track_rmse_m'], 1000)} mm | "
-            f"{_yes(smc['tracking_rmse_m'] < fuzzy['tracking_rmse_m'])} |"
+            f"point: SMC {mm(smc, 'tracking_rmse_m')}, fuzzy {mm(fuzzy, 'tracking_rmse_m')} "
+            f"(Kanayama {mm(kan, 'tracking_rmse_m')}); to the path: SMC "
+            f"{mm(smc, 'cross_track_rmse_m')}, fuzzy {mm(fuzzy, 'cross_track_rmse_m')}. On the "
+            f"paper's planner's route: SMC {mm(psmc, 'tracking_rmse_m')}, fuzzy "
+            f"{mm(pfuzzy, 'tracking_rmse_m')} | "
+            f"{_yes(smc['tracking_rmse_m'] < fuzzy['tracking_rmse_m'])} / "
+            f"{_yes(psmc['tracking_rmse_m'] < pfuzzy['tracking_rmse_m'])} |"
         ),
         (
-            "| SMC's wheel velocities are steadier | Figs. 16, 19 | mean abs wheel acceleration: "
-            f"SMC {_fmt(smc['wheel_speed_variation'], 1, 3)} m/s^2, fuzzy "
-            f"{_fmt(fuzzy['wheel_speed_variation'], 1, 3)} m/s^2 | "
-            f"{_yes(smc['wheel_speed_variation'] < fuzzy['wheel_speed_variation'])} |"
+            "| SMC's wheel velocities are steadier | Figs. 16, 19 | mean abs wheel acceleration "
+            f"(m/s^2), default route: SMC {accel(smc)}, fuzzy {accel(fuzzy)}, the reference "
+            f"itself {_fmt(smc['reference_wheel_speed_variation'], 1, 3)} (its curvature jumps "
+            "where arcs meet straights; the SMC follows them, the fuzzy tracker smooths them "
+            f"and lags); paper's planner's route: SMC {accel(psmc)}, fuzzy {accel(pfuzzy)}, "
+            f"the reference {_fmt(psmc['reference_wheel_speed_variation'], 1, 3)} | "
+            f"{_yes(steadier[0])} / {_yes(steadier[1])} |"
         ),
         (
             "| SMC reaches the target sooner | 1.2 vs 8.2 (unit as printed) | SMC "
             f"{_fmt(smc['travel_time_s'], unit=' s')}, fuzzy "
-            f"{_fmt(fuzzy['travel_time_s'], unit=' s')} | "
-            f"{_yes(_sooner(smc, fuzzy))} |"
+            f"{_fmt(fuzzy['travel_time_s'], unit=' s')}; paper's planner's route: SMC "
+            f"{_fmt(psmc['travel_time_s'], unit=' s')}, fuzzy "
+            f"{_fmt(pfuzzy['travel_time_s'], unit=' s')} | "
+            f"{_yes(_sooner(smc, fuzzy))} / {_yes(_sooner(psmc, pfuzzy))} |"
         ),
     ]
     paper_times = {
@@ -155,7 +186,9 @@ def write_readme(path: str | Path, table: str) -> None:
     head, rest = text.split(BEGIN, 1)
     _, tail = rest.split(END, 1)
     block = (
-        f"{BEGIN}\nRegenerate with `{COMMAND}` (seed 0, about 3 minutes here).\n\n{table}\n{END}"
+        f"{BEGIN}\nRegenerate with `{COMMAND}` (seed 0, about 2 minutes here). Where two "
+        "verdicts stand, the first is on the default route (shortcut), the second on the "
+        f"paper's planner's route (`--set planner.shortcut=false`).\n\n{table}\n{END}"
     )
     tmp = readme.with_name(f".{readme.name}.partial")
     tmp.write_text(head + block + tail, encoding="utf-8")
