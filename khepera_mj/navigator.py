@@ -132,6 +132,20 @@ class DecisionParams:
         exit_rule: ``clear-ahead`` (leave the avoidance once nothing is in the way: for the
             fuzzy avoider, which deflects the robot) or ``path-regained`` (leave once back on
             the reference beyond the obstacle, as Bug2 does: for the wall-follower).
+        yield_to_moving: Yield to an obstacle seen moving (see :class:`Sweep`) instead of
+            avoiding it reactively.
+        sweep_memory_s: How long a point that something moved through is kept in the sweep.
+        sweep_member_m: An unexpected point this close to the sweep belongs to the moving
+            obstacle: the yield deals with it, the avoider does not.
+        yield_distance_m: The robot's centre waits at least this far from the sweep's points.
+        yield_lookahead_m: How far along the reference, from the reference point, the sweep
+            is looked for.
+        yield_watch_m: Readings this close to where the path crosses the sweep tell whether
+            the obstacle has gone by.
+        yield_pass_m: It has gone by once seen at least this far to the side of the path,
+            moving away from it...
+        yield_pass_s: ...within this long before now.
+        yield_speed_factor: The reference runs this many times faster across the sweep.
     """
 
     robot_radius_m: float = 0.07
@@ -150,13 +164,28 @@ class DecisionParams:
     rejoin_distance_m: float = 0.06
     rejoin_progress_m: float = 0.1
     exit_rule: str = "clear-ahead"
+    yield_to_moving: bool = True
+    sweep_memory_s: float = 20.0
+    sweep_member_m: float = 0.1
+    yield_distance_m: float = 0.2
+    yield_lookahead_m: float = 0.5
+    yield_watch_m: float = 0.45
+    yield_pass_m: float = 0.08
+    yield_pass_s: float = 0.5
+    yield_speed_factor: float = 2.0
 
     def __post_init__(self) -> None:
         if self.exit_rule not in EXIT_RULES:
             raise ValueError(f"exit_rule: expected one of {EXIT_RULES}, got {self.exit_rule!r}")
+        if not isinstance(self.yield_to_moving, bool):
+            raise ValueError(f"yield_to_moving: expected a bool, got {self.yield_to_moving!r}")
+        if not (isinstance(self.yield_speed_factor, float | int) and self.yield_speed_factor >= 1):
+            raise ValueError(
+                f"yield_speed_factor: expected a number >= 1, got {self.yield_speed_factor!r}"
+            )
         for field in dataclasses.fields(self):
             value = getattr(self, field.name)
-            if field.name == "exit_rule":
+            if field.name in ("exit_rule", "yield_to_moving"):
                 continue
             if not (isinstance(value, float | int) and math.isfinite(value) and value >= 0):
                 raise ValueError(f"{field.name}: expected a finite number >= 0, got {value!r}")
@@ -184,6 +213,8 @@ class NavigatorStep:
         obstacle_xy_m: The unexpected obstacle point avoided, if any.
         n_unexpected: How many unexpected points the sensors returned this period.
         shield_scale: Fraction of the controller's linear speed the safety shield let through.
+        yielding: True while the robot waits for a moving obstacle to go by (the mode is then
+            ``AVOIDING``: the reference waits, and the tracker holds the robot where it is).
     """
 
     wheels: WheelSpeeds
@@ -193,6 +224,7 @@ class NavigatorStep:
     obstacle_xy_m: tuple[float, float] | None
     n_unexpected: int
     shield_scale: float = 1.0
+    yielding: bool = False
 
 
 class MotionEstimate:
@@ -246,6 +278,74 @@ class MotionEstimate:
         if np.hypot(*velocity) < self.moving_mps:
             return None, None
         return cluster, velocity
+
+
+def has_gone_by(
+    times_s: np.ndarray, offsets_m: np.ndarray, now_s: float, pass_m: float, pass_s: float
+) -> bool:
+    """Whether an obstacle watched where it crosses the path has gone by.
+
+    The rule of the yield: it has gone by when its latest sighting, no older than ``pass_s``,
+    lies at least ``pass_m`` to one side of the path and at least ``pass_m / 2`` farther to that
+    side than an earlier sighting of the last ``pass_s`` (it is moving away from the path, not
+    towards it).
+
+    Args:
+        times_s: Times of the sightings (s), increasing.
+        offsets_m: Signed distance of each sighting to the side of the path (m).
+        now_s: The present (s).
+        pass_m: How far to the side counts as gone by (m).
+        pass_s: How old a sighting may be (s).
+    """
+    t = np.asarray(times_s, dtype=float)
+    q = np.asarray(offsets_m, dtype=float)
+    recent = t >= now_s - pass_s
+    t, q = t[recent], q[recent]
+    if len(q) < 2 or abs(q[-1]) < pass_m:
+        return False
+    away = (q[-1] - q[:-1]) * np.sign(q[-1])
+    return bool((away >= pass_m / 2).any())
+
+
+class Sweep:
+    """Where obstacles seen moving have been: the points that something moved through.
+
+    A remembered unexpected point that a later ray sees through was occupied for a while only;
+    kept for ``memory_s``, such points trace the region an obstacle sweeps (a shuttle going
+    back and forth along a line leaves that line).
+    """
+
+    def __init__(self, memory_s: float) -> None:
+        self.memory_s = float(memory_s)
+        self.points = np.zeros((0, 2))
+        self.times_s = np.zeros(0)
+
+    def __len__(self) -> int:
+        return len(self.points)
+
+    def add(self, points: np.ndarray, time_s: float) -> None:
+        """Adds points (N, 2), world frame (m); one within 2 cm of a kept one refreshes it."""
+        points = np.asarray(points, dtype=float).reshape(-1, 2)
+        if len(points) == 0:
+            return
+        if len(self.points):
+            near = _pairwise(self.points, points) < 0.02
+            self.times_s = np.where(near.any(axis=1), float(time_s), self.times_s)
+            points = points[~near.any(axis=0)]
+        self.points = np.vstack((self.points, points))
+        self.times_s = np.concatenate((self.times_s, np.full(len(points), float(time_s))))
+
+    def forget(self, time_s: float) -> None:
+        """Drops the points older than ``memory_s``."""
+        keep = time_s - self.times_s <= self.memory_s
+        self.points, self.times_s = self.points[keep], self.times_s[keep]
+
+    def distance(self, xy: np.ndarray) -> np.ndarray:
+        """Distance (m) from each of the points (N, 2) to the nearest swept point (inf if none)."""
+        xy = np.asarray(xy, dtype=float).reshape(-1, 2)
+        if len(self.points) == 0:
+            return np.full(len(xy), np.inf)
+        return _pairwise(xy, self.points).min(axis=1, initial=np.inf)
 
 
 class Navigator:
@@ -310,6 +410,12 @@ class Navigator:
         self._memory = np.zeros((0, 2))
         self._memory_seen_s = np.zeros(0)
         self._motion = MotionEstimate()
+        self._sweep = Sweep(self.params.sweep_memory_s)
+        self._last_motion_s = -math.inf
+        self._watch_times_s = np.zeros(0)
+        self._watch_points = np.zeros((0, 2))
+        self._yield: str | None = None  # None, "hold" (waiting) or "cross" (hurrying across)
+        self._cross_until_s = 0.0
         self.mode_switches = 0
         _reset(self.tracker)
         _reset(self.avoider)
@@ -371,14 +477,17 @@ class Navigator:
             seen = np.concatenate((seen, np.full(len(points), time_s)))
         self._memory, self._memory_seen_s = memory, seen
 
-    def _carve(self, pose: np.ndarray, ranges_m: np.ndarray) -> None:
+    def _carve(self, pose: np.ndarray, ranges_m: np.ndarray) -> np.ndarray:
         """Forgets remembered points that a ray now sees through (the obstacle has moved).
 
         A remembered point within 1.5 cm of a ray, and more than 3 cm short of where that ray
         now ends (its hit, or its maximum range when it saw nothing), is no longer there.
+
+        Returns:
+            The points forgotten (K, 2).
         """
         if len(self._memory) == 0:
-            return
+            return np.zeros((0, 2))
         ranges = np.asarray(ranges_m, dtype=float)
         reach = np.where(np.isfinite(ranges), ranges, self._max_ranges)
         valid = reach > 0.0  # an ultrasonic 0 ("too near to measure") carves nothing
@@ -390,7 +499,9 @@ class Navigator:
         across = np.abs(rel[..., 0] * direction[:, None, 1] - rel[..., 1] * direction[:, None, 0])
         seen_through = (across < 0.015) & (along > 0.0) & (along < reach[valid][:, None] - 0.03)
         keep = ~seen_through.any(axis=0)
+        carved = self._memory[~keep]
         self._memory, self._memory_seen_s = self._memory[keep], self._memory_seen_s[keep]
+        return carved
 
     def _path_between(self, s0: float, s1: float) -> np.ndarray:
         i0, i1 = np.searchsorted(self._path_s, (s0, s1))
@@ -427,10 +538,21 @@ class Navigator:
         seen = self.hit_points(pose, np.where(unexpected, ranges_m, np.inf))
         moving_points, moving_velocity = self._motion.update(time_s, seen, xy)
         if moving_points is not None:
-            # Something moves: the trail it leaves in the memory is not there any more.
-            self._carve(pose, ranges_m)
+            self._last_motion_s = time_s
+        tracing = p.yield_to_moving and time_s - self._last_motion_s <= p.sweep_memory_s
+        if moving_points is not None or tracing:
+            # Something moves: the trail it leaves in the memory is not there any more, and
+            # (while yielding is on) that trail is where it sweeps.
+            carved = self._carve(pose, ranges_m)
+            if tracing:
+                self._sweep.add(carved, time_s)
+        self._sweep.forget(time_s)
         self._remember(seen, time_s)
         memory = self._memory
+        if len(self._sweep):
+            # What lies on the sweep is the moving obstacle's business: the yield's.
+            memory = memory[self._sweep.distance(memory) > p.sweep_member_m]
+            self._watch(seen, time_s)
         self.moving_velocity_mps = moving_velocity
 
         sampled_from, sampled_at = self.trajectory, self.reference_time_s
@@ -439,10 +561,27 @@ class Navigator:
         margin = p.robot_radius_m + p.path_margin_m
         rim_distance, bearing = self._polar(pose, memory)
 
+        crossing = self._crossing(s_now) if len(self._sweep) else None
+        if self._yield == "cross" and (crossing is None or s_now >= self._cross_until_s):
+            self._yield = None
         if np.hypot(*(xy - self.goal_xy_m)) < self.goal_tolerance_m:
+            self._yield = None
             self._set_mode(Mode.ARRIVED)
+        elif self._yield == "hold":
+            if crossing is None:  # the sweep is forgotten: nothing has moved for a long time
+                self._yield = None
+                self._set_mode(Mode.TRACKING)
+            elif self._gone_by(crossing, time_s):
+                self._yield = "cross"
+                self._cross_until_s = crossing[1] + 0.5 * p.yield_distance_m
+                self._set_mode(Mode.TRACKING)
+        elif self.mode == Mode.TRACKING and crossing is not None and self._yield is None:
+            self._approach_sweep(crossing, s_now, current.v_mps * dt_s, time_s)
+        if self._yield == "hold" or self.mode == Mode.ARRIVED:
+            pass
         elif self.mode == Mode.TRACKING:
             if self._threat(memory, rim_distance, bearing, s_now, margin):
+                self._yield = None
                 self._set_mode(Mode.AVOIDING)
                 self._avoid_since_s = time_s
                 _reset(self.avoider)
@@ -471,11 +610,21 @@ class Navigator:
         if self.mode == Mode.ARRIVED:
             wheels = WheelSpeeds(0.0, 0.0)
         else:
-            if self.mode == Mode.AVOIDING:
+            if self._yield == "hold":
+                # The reference waits where the path meets the sweep, at rest.
+                view = None
+                wheels = self.tracker(pose, _at_rest(reference), dt_s)
+            elif self.mode == Mode.AVOIDING:
                 obstacle = memory[int(np.argmin(rim_distance))]
                 view = self._view(pose, ranges_m, unexpected, obstacle, s_now)
                 wheels = self.avoider(pose, view, dt_s)
                 obstacle_xy = view.obstacle_xy_m
+            elif self._yield == "cross":
+                # Across the sweep in a hurry, behind the obstacle that has just gone by.
+                view = None
+                factor = p.yield_speed_factor
+                wheels = self.tracker(pose, _sped_up(reference, factor), dt_s)
+                self.reference_time_s += factor * dt_s
             else:
                 view = None
                 wheels = self.tracker(pose, reference, dt_s)
@@ -503,7 +652,78 @@ class Navigator:
             error=error,
             obstacle_xy_m=obstacle_xy,
             n_unexpected=len(seen),
+            yielding=self._yield == "hold",
         )
+
+    # ------------------------------------------------------------------------------------------
+    # The yield to a moving obstacle.
+
+    def _watch(self, seen: np.ndarray, time_s: float) -> None:
+        """Keeps this period's unexpected hits for the last ``yield_pass_s``."""
+        keep = self._watch_times_s >= time_s - self.params.yield_pass_s
+        self._watch_times_s = np.concatenate(
+            (self._watch_times_s[keep], np.full(len(seen), time_s))
+        )
+        self._watch_points = np.vstack((self._watch_points[keep], seen))
+
+    def _crossing(self, s_now: float) -> tuple[float, float, np.ndarray, np.ndarray] | None:
+        """Where the reference ahead first comes within ``yield_distance_m`` of the sweep.
+
+        Returns:
+            ``(s_enter_m, s_exit_m, crossing_xy_m, normal)``: the arc lengths where the path
+            enters and leaves the sweep's neighbourhood, the path point nearest the sweep in
+            between, and the path's left normal there; ``None`` when the sweep is not ahead.
+        """
+        p = self.params
+        i0, i1, i2 = np.searchsorted(
+            self._path_s, (s_now, s_now + p.yield_lookahead_m, s_now + p.rejoin_search_m)
+        )
+        path = self._path[i0 : max(i2, i0 + 1)]
+        if len(path) < 2:
+            return None
+        distance = self._sweep.distance(path)
+        inside = distance < p.yield_distance_m
+        if not inside[: max(i1 - i0, 1)].any():
+            return None
+        k_in = int(np.argmax(inside))
+        outside = np.flatnonzero(~inside[k_in:])
+        k_out = k_in + int(outside[0]) if len(outside) else len(path) - 1
+        k_mid = k_in + int(np.argmin(distance[k_in : max(k_out, k_in + 1)]))
+        tangent = path[min(k_mid + 1, len(path) - 1)] - path[max(k_mid - 1, 0)]
+        tangent = tangent / max(float(np.hypot(*tangent)), 1e-9)
+        normal = np.array([-tangent[1], tangent[0]])
+        s = self._path_s[i0 : i0 + len(path)]
+        return float(s[k_in]), float(s[k_out]), path[k_mid], normal
+
+    def _gone_by(self, crossing: tuple, time_s: float) -> bool:
+        """Whether the obstacle watched near the crossing has gone by (see
+        :func:`has_gone_by`); per period, the hit nearest the path is the one that counts."""
+        p = self.params
+        _, _, centre, normal = crossing
+        rel = self._watch_points - centre
+        near = np.hypot(*rel.T) <= p.yield_watch_m if len(rel) else np.zeros(0, bool)
+        if not near.any():
+            return False
+        times, offsets = self._watch_times_s[near], rel[near] @ normal
+        unique = np.unique(times)
+        nearest = [
+            offsets[times == t][int(np.argmin(np.abs(offsets[times == t])))] for t in unique
+        ]
+        return has_gone_by(unique, np.asarray(nearest), time_s, p.yield_pass_m, p.yield_pass_s)
+
+    def _approach_sweep(self, crossing: tuple, s_now: float, step_m: float, time_s: float) -> None:
+        """Tracking towards the sweep: cross it if the obstacle has just gone by (or the
+        reference is already in it), else stop the reference where the path meets it."""
+        s_enter, s_exit = crossing[:2]
+        if s_now + step_m < s_enter:
+            return
+        if s_now >= s_enter or self._gone_by(crossing, time_s):
+            self._yield = "cross"
+            self._cross_until_s = s_exit + 0.5 * self.params.yield_distance_m
+        else:
+            self._yield = "hold"
+            self.reference_time_s = self.trajectory.time_at_arclength(s_enter)
+            self._set_mode(Mode.AVOIDING)
 
     def _set_mode(self, mode: Mode) -> None:
         if mode != self.mode:
@@ -647,6 +867,26 @@ class Navigator:
             d_right_m=sector(-150.0, -45.0),
             prefer_side=prefer,
         )
+
+
+def _at_rest(sample: TrajectorySample) -> TrajectorySample:
+    return dataclasses.replace(sample, v_mps=0.0, w_radps=0.0, dv_mps2=0.0, dw_radps2=0.0)
+
+
+def _sped_up(sample: TrajectorySample, factor: float) -> TrajectorySample:
+    """The sample as seen on a reference clock running ``factor`` times faster."""
+    return dataclasses.replace(
+        sample,
+        v_mps=factor * sample.v_mps,
+        w_radps=factor * sample.w_radps,
+        dv_mps2=factor**2 * sample.dv_mps2,
+        dw_radps2=factor**2 * sample.dw_radps2,
+    )
+
+
+def _pairwise(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Distances (N, M) between points a (N, 2) and b (M, 2)."""
+    return np.hypot(a[:, None, 0] - b[None, :, 0], a[:, None, 1] - b[None, :, 1])
 
 
 def _reset(controller: object) -> None:
