@@ -29,6 +29,7 @@ import math
 from collections.abc import Callable, Sequence
 
 import numpy as np
+from scipy.sparse.csgraph import connected_components
 
 from controllers.kinematics import (
     posture_error,
@@ -135,6 +136,10 @@ class DecisionParams:
         yield_to_moving: Yield to an obstacle seen moving (see :class:`Sweep`) instead of
             avoiding it reactively.
         sweep_memory_s: How long a point that something moved through is kept in the sweep.
+        sweep_link_m: Swept points this close together belong to one obstacle's trace...
+        sweep_min_points: ...which counts once it has this many points...
+        sweep_min_span_m: ...spread over at least this length (longer than a static obstacle,
+            whose silhouette a grazing ray may seem to see through).
         sweep_member_m: An unexpected point this close to the sweep belongs to the moving
             obstacle: the yield deals with it, the avoider does not.
         yield_distance_m: The robot's centre waits at least this far from the sweep's points.
@@ -166,6 +171,9 @@ class DecisionParams:
     exit_rule: str = "clear-ahead"
     yield_to_moving: bool = True
     sweep_memory_s: float = 20.0
+    sweep_link_m: float = 0.3
+    sweep_min_points: int = 5
+    sweep_min_span_m: float = 0.3
     sweep_member_m: float = 0.1
     yield_distance_m: float = 0.2
     yield_lookahead_m: float = 0.5
@@ -315,13 +323,39 @@ class Sweep:
     back and forth along a line leaves that line).
     """
 
-    def __init__(self, memory_s: float) -> None:
+    def __init__(
+        self, memory_s: float, link_m: float = 0.3, min_points: int = 5, min_span_m: float = 0.3
+    ) -> None:
         self.memory_s = float(memory_s)
+        self.link_m, self.min_points, self.min_span_m = link_m, min_points, min_span_m
         self.points = np.zeros((0, 2))
         self.times_s = np.zeros(0)
+        self._active = np.zeros((0, 2))
 
     def __len__(self) -> int:
-        return len(self.points)
+        """How many points make up traces long enough to count (see :attr:`active`)."""
+        return len(self._active)
+
+    @property
+    def active(self) -> np.ndarray:
+        """The points (K, 2) of the traces that count: groups of points chained by links of at
+        most ``link_m``, with at least ``min_points`` points spread over ``min_span_m``."""
+        return self._active
+
+    def _update(self) -> None:
+        n = len(self.points)
+        if n < self.min_points:
+            self._active = np.zeros((0, 2))
+            return
+        _, labels = connected_components(_pairwise(self.points, self.points) <= self.link_m)
+        keep = np.zeros(n, dtype=bool)
+        for label in np.unique(labels):
+            group = labels == label
+            if group.sum() >= self.min_points:
+                keep |= group & (
+                    _pairwise(self.points[group], self.points[group]).max() >= self.min_span_m
+                )
+        self._active = self.points[keep]
 
     def add(self, points: np.ndarray, time_s: float) -> None:
         """Adds points (N, 2), world frame (m); one within 2 cm of a kept one refreshes it."""
@@ -334,18 +368,22 @@ class Sweep:
             points = points[~near.any(axis=0)]
         self.points = np.vstack((self.points, points))
         self.times_s = np.concatenate((self.times_s, np.full(len(points), float(time_s))))
+        self._update()
 
     def forget(self, time_s: float) -> None:
         """Drops the points older than ``memory_s``."""
         keep = time_s - self.times_s <= self.memory_s
-        self.points, self.times_s = self.points[keep], self.times_s[keep]
+        if not keep.all():
+            self.points, self.times_s = self.points[keep], self.times_s[keep]
+            self._update()
 
     def distance(self, xy: np.ndarray) -> np.ndarray:
-        """Distance (m) from each of the points (N, 2) to the nearest swept point (inf if none)."""
+        """Distance (m) from each of the points (N, 2) to the nearest point of a trace that
+        counts (inf if none)."""
         xy = np.asarray(xy, dtype=float).reshape(-1, 2)
-        if len(self.points) == 0:
+        if len(self._active) == 0:
             return np.full(len(xy), np.inf)
-        return _pairwise(xy, self.points).min(axis=1, initial=np.inf)
+        return _pairwise(xy, self._active).min(axis=1, initial=np.inf)
 
 
 class Navigator:
@@ -410,7 +448,10 @@ class Navigator:
         self._memory = np.zeros((0, 2))
         self._memory_seen_s = np.zeros(0)
         self._motion = MotionEstimate()
-        self._sweep = Sweep(self.params.sweep_memory_s)
+        p = self.params
+        self._sweep = Sweep(
+            p.sweep_memory_s, p.sweep_link_m, p.sweep_min_points, p.sweep_min_span_m
+        )
         self._last_motion_s = -math.inf
         self._watch_times_s = np.zeros(0)
         self._watch_points = np.zeros((0, 2))
@@ -477,14 +518,22 @@ class Navigator:
             seen = np.concatenate((seen, np.full(len(points), time_s)))
         self._memory, self._memory_seen_s = memory, seen
 
-    def _carve(self, pose: np.ndarray, ranges_m: np.ndarray) -> np.ndarray:
+    def _carve(
+        self, pose: np.ndarray, ranges_m: np.ndarray, forget: bool | Callable = True
+    ) -> np.ndarray:
         """Forgets remembered points that a ray now sees through (the obstacle has moved).
 
         A remembered point within 1.5 cm of a ray, and more than 3 cm short of where that ray
         now ends (its hit, or its maximum range when it saw nothing), is no longer there.
 
+        Args:
+            pose: ``(x_m, y_m, heading_rad)``.
+            ranges_m: This period's readings.
+            forget: Whether to drop the points from the memory, or only to find them; or a
+                function called with the points seen through (K, 2) that says which to drop.
+
         Returns:
-            The points forgotten (K, 2).
+            The points seen through (K, 2).
         """
         if len(self._memory) == 0:
             return np.zeros((0, 2))
@@ -500,6 +549,10 @@ class Navigator:
         seen_through = (across < 0.015) & (along > 0.0) & (along < reach[valid][:, None] - 0.03)
         keep = ~seen_through.any(axis=0)
         carved = self._memory[~keep]
+        if callable(forget):
+            keep[~keep] = ~np.asarray(forget(carved), dtype=bool)
+        elif not forget:
+            return carved
         self._memory, self._memory_seen_s = self._memory[keep], self._memory_seen_s[keep]
         return carved
 
@@ -543,9 +596,19 @@ class Navigator:
         if moving_points is not None or tracing:
             # Something moves: the trail it leaves in the memory is not there any more, and
             # (while yielding is on) that trail is where it sweeps.
-            carved = self._carve(pose, ranges_m)
+
+            def swept(carved: np.ndarray) -> np.ndarray:
+                if moving_points is not None:
+                    return np.ones(len(carved), dtype=bool)
+                # A point on a known surface (a corner seen at a grazing angle) never moved.
+                off_map = self.known_map.clearance(carved) > p.known_tolerance_m
+                self._sweep.add(carved[off_map], time_s)
+                return self._sweep.distance(carved) <= p.sweep_member_m
+
             if tracing:
-                self._sweep.add(carved, time_s)
+                self._carve(pose, ranges_m, forget=swept)
+            else:
+                self._carve(pose, ranges_m)
         self._sweep.forget(time_s)
         self._remember(seen, time_s)
         memory = self._memory
@@ -706,9 +769,7 @@ class Navigator:
             return False
         times, offsets = self._watch_times_s[near], rel[near] @ normal
         unique = np.unique(times)
-        nearest = [
-            offsets[times == t][int(np.argmin(np.abs(offsets[times == t])))] for t in unique
-        ]
+        nearest = [offsets[times == t][int(np.argmin(np.abs(offsets[times == t])))] for t in unique]
         return has_gone_by(unique, np.asarray(nearest), time_s, p.yield_pass_m, p.yield_pass_s)
 
     def _approach_sweep(self, crossing: tuple, s_now: float, step_m: float, time_s: float) -> None:
