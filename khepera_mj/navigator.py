@@ -134,7 +134,8 @@ class DecisionParams:
             fuzzy avoider, which deflects the robot) or ``path-regained`` (leave once back on
             the reference beyond the obstacle, as Bug2 does: for the wall-follower).
         yield_to_moving: Yield to an obstacle seen moving (see :class:`Sweep`) instead of
-            avoiding it reactively.
+            avoiding it reactively. Off by default: grazing rays along static obstacles' faces
+            still make false traces in cluttered scenes (paper-s3).
         sweep_memory_s: How long a point that something moved through is kept in the sweep.
         sweep_link_m: Swept points this close together belong to one obstacle's trace...
         sweep_min_points: ...which counts once it has this many points...
@@ -169,11 +170,11 @@ class DecisionParams:
     rejoin_distance_m: float = 0.06
     rejoin_progress_m: float = 0.1
     exit_rule: str = "clear-ahead"
-    yield_to_moving: bool = True
+    yield_to_moving: bool = False
     sweep_memory_s: float = 20.0
     sweep_link_m: float = 0.3
     sweep_min_points: int = 5
-    sweep_min_span_m: float = 0.3
+    sweep_min_span_m: float = 0.22
     sweep_member_m: float = 0.1
     yield_distance_m: float = 0.2
     yield_lookahead_m: float = 0.5

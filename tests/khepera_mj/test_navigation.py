@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from khepera_mj.evaluation import evaluate, load
-from khepera_mj.navigator import Mode
+from khepera_mj.navigator import DecisionParams, Mode
 from khepera_mj.scenario import AVOIDERS, TRACKERS, builtin_names, load_scenario
 
 pytestmark = pytest.mark.sim
@@ -257,3 +257,15 @@ def test_cli_bad_input_is_one_line_and_exit_2(tmp_path, args, fragment):
     assert fragment in lines[0]
     assert "Traceback" not in proc.stderr
     assert not list(tmp_path.iterdir())
+
+
+def test_yielding_to_the_moving_obstacle_avoids_contact_on_scenario_4():
+    """With ``yield_to_moving`` the robot waits where its path meets the shuttle's sweep and
+    crosses once the shuttle has gone by (off by default: see KNOWN_GAPS)."""
+    result = evaluate(
+        "paper-s4", tracker="smc", avoider="fuzzy", decision=DecisionParams(yield_to_moving=True)
+    )
+    m = result.metrics
+    assert m["reached_goal"] and m["collisions"] == 0
+    default = evaluate("paper-s4", tracker="smc", avoider="fuzzy").metrics
+    assert default["collisions"] > 0  # reactive avoidance alone is caught by the shuttle

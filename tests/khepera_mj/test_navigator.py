@@ -9,7 +9,14 @@ import pytest
 
 from controllers.kinematics import unicycle_from_wheel_speeds, wheel_speeds_from_unicycle
 from controllers.types import WheelSpeeds
-from khepera_mj.navigator import DecisionParams, MotionEstimate, Navigator, SensorLayout
+from khepera_mj.navigator import (
+    DecisionParams,
+    MotionEstimate,
+    Navigator,
+    SensorLayout,
+    Sweep,
+    has_gone_by,
+)
 from khepera_mj.safety import ShieldParams, predicted_positions, shield
 from planners.trajectory import ReferenceTrajectory
 from planners.world import Box, WorldMap
@@ -146,3 +153,38 @@ def test_bad_parameters_are_value_errors_naming_the_field():
         SensorLayout(rim_radius_m=0.0)
     with pytest.raises(ValueError, match="horizon_s"):
         ShieldParams(horizon_s=0.0)
+
+
+def test_an_obstacle_has_gone_by_only_once_it_moves_away_to_the_side():
+    t = np.array([0.0, 0.1, 0.2])
+    # In front (offset 0), then 15 cm to the left: gone by.
+    assert has_gone_by(t, np.array([0.0, 0.01, 0.15]), 0.25, pass_m=0.08, pass_s=0.5)
+    # Coming in from the right towards the path: not yet.
+    assert not has_gone_by(t, np.array([-0.2, -0.15, -0.01]), 0.25, pass_m=0.08, pass_s=0.5)
+    # Moving in from the far left towards the path, still beside it: not gone by either.
+    assert not has_gone_by(t, np.array([0.3, 0.2, 0.12]), 0.25, pass_m=0.08, pass_s=0.5)
+    # The sightings are too old.
+    assert not has_gone_by(t, np.array([0.0, 0.01, 0.15]), 2.0, pass_m=0.08, pass_s=0.5)
+
+
+def test_a_sweep_counts_only_long_traces_and_forgets_them():
+    sweep = Sweep(memory_s=5.0, link_m=0.3, min_points=5, min_span_m=0.22)
+    short = np.column_stack((np.linspace(0.0, 0.1, 6), np.zeros(6)))
+    sweep.add(short, time_s=0.0)
+    assert len(sweep) == 0  # a static obstacle's width, not a trace
+    sweep.add(np.column_stack((np.linspace(0.15, 0.4, 6), np.zeros(6))), time_s=1.0)
+    assert len(sweep) == 12
+    assert sweep.distance(np.array([[0.2, 0.1]]))[0] == pytest.approx(0.1, abs=0.011)
+    sweep.forget(5.5)  # the first points are 5.5 s old: what is left spans only 0.25 m
+    assert len(sweep) == 6
+    sweep.forget(7.0)
+    assert len(sweep) == 0 and np.isinf(sweep.distance(np.zeros((1, 2))))[0]
+
+
+def test_yield_settings_are_validated():
+    with pytest.raises(ValueError, match="yield_speed_factor"):
+        DecisionParams(yield_speed_factor=0.5)
+    with pytest.raises(ValueError, match="yield_to_moving"):
+        DecisionParams(yield_to_moving=1)
+    with pytest.raises(ValueError, match="yield_distance_m"):
+        DecisionParams(yield_distance_m=-0.1)
