@@ -134,13 +134,19 @@ class DecisionParams:
             fuzzy avoider, which deflects the robot) or ``path-regained`` (leave once back on
             the reference beyond the obstacle, as Bug2 does: for the wall-follower).
         yield_to_moving: Yield to an obstacle seen moving (see :class:`Sweep`) instead of
-            avoiding it reactively. Off by default: grazing rays along static obstacles' faces
-            still make false traces in cluttered scenes (paper-s3).
+            avoiding it reactively.
         sweep_memory_s: How long a point that something moved through is kept in the sweep.
         sweep_link_m: Swept points this close together belong to one obstacle's trace...
         sweep_min_points: ...which counts once it has this many points...
         sweep_min_span_m: ...spread over at least this length (longer than a static obstacle,
             whose silhouette a grazing ray may seem to see through).
+        sweep_ray_rad: A seen-through point joins the sweep only if it is proved gone: the
+            ray passes within ``sweep_ray_m`` of it and within this angle of the direction of
+            the ray that hit it...
+        sweep_ray_m: ...or the ray has remembered points within ``sweep_surface_m`` of it, and
+            short of its end, more than this far on either side (it crosses their surface: a
+            ray grazing a static face or corner has them all on one side).
+        sweep_surface_m: See ``sweep_ray_m``.
         sweep_member_m: An unexpected point this close to the sweep belongs to the moving
             obstacle: the yield deals with it, the avoider does not.
         yield_distance_m: The robot's centre waits at least this far from the sweep's points.
@@ -170,12 +176,15 @@ class DecisionParams:
     rejoin_distance_m: float = 0.06
     rejoin_progress_m: float = 0.1
     exit_rule: str = "clear-ahead"
-    yield_to_moving: bool = False
+    yield_to_moving: bool = True
     sweep_memory_s: float = 20.0
     sweep_link_m: float = 0.3
     sweep_min_points: int = 5
     sweep_min_span_m: float = 0.22
     sweep_member_m: float = 0.1
+    sweep_ray_rad: float = math.radians(5.0)
+    sweep_ray_m: float = 0.005
+    sweep_surface_m: float = 0.05
     yield_distance_m: float = 0.2
     yield_lookahead_m: float = 0.5
     yield_watch_m: float = 0.45
@@ -448,6 +457,7 @@ class Navigator:
         self._avoid_since_s = 0.0
         self._memory = np.zeros((0, 2))
         self._memory_seen_s = np.zeros(0)
+        self._memory_ray = np.zeros((0, 2))  # the direction of the ray that hit each point
         self._motion = MotionEstimate()
         p = self.params
         self._sweep = Sweep(
@@ -504,9 +514,9 @@ class Navigator:
         unexpected = self.unexpected_mask(pose, ranges)
         return self.hit_points(pose, np.where(unexpected, ranges, np.inf))
 
-    def _remember(self, points: np.ndarray, time_s: float) -> None:
+    def _remember(self, points: np.ndarray, time_s: float, xy: np.ndarray) -> None:
         keep = time_s - self._memory_seen_s <= self.params.memory_s
-        memory, seen = self._memory[keep], self._memory_seen_s[keep]
+        memory, seen, ray = self._memory[keep], self._memory_seen_s[keep], self._memory_ray[keep]
         if len(points):
             # A new hit within 2 cm of a remembered one refreshes it instead of piling up.
             if len(memory):
@@ -517,7 +527,9 @@ class Navigator:
                 points = points[fresh]
             memory = np.vstack((memory, points))
             seen = np.concatenate((seen, np.full(len(points), time_s)))
-        self._memory, self._memory_seen_s = memory, seen
+            away = points - xy
+            ray = np.vstack((ray, away / np.maximum(np.hypot(*away.T), 1e-9)[:, None]))
+        self._memory, self._memory_seen_s, self._memory_ray = memory, seen, ray
 
     def _carve(
         self, pose: np.ndarray, ranges_m: np.ndarray, forget: bool | Callable = True
@@ -531,7 +543,8 @@ class Navigator:
             pose: ``(x_m, y_m, heading_rad)``.
             ranges_m: This period's readings.
             forget: Whether to drop the points from the memory, or only to find them; or a
-                function called with the points seen through (K, 2) that says which to drop.
+                function called with the points seen through (K, 2) and whether each is proved
+                gone (K,) (see ``sweep_ray_m``), that says which to drop.
 
         Returns:
             The points seen through (K, 2).
@@ -547,14 +560,35 @@ class Navigator:
         rel = self._memory[None, :, :] - origin[:, None, :]
         along = (rel * direction[:, None, :]).sum(axis=2)
         across = np.abs(rel[..., 0] * direction[:, None, 1] - rel[..., 1] * direction[:, None, 0])
-        seen_through = (across < 0.015) & (along > 0.0) & (along < reach[valid][:, None] - 0.03)
+        short = (along > 0.0) & (along < reach[valid][:, None] - 0.03)
+        seen_through = (across < 0.015) & short
         keep = ~seen_through.any(axis=0)
         carved = self._memory[~keep]
         if callable(forget):
-            keep[~keep] = ~np.asarray(forget(carved), dtype=bool)
+            # A ray that sees through a remembered point proves it gone if it runs along the
+            # ray that hit it (the same line of sight now reaches farther), or crosses a
+            # surface of remembered points (some of them, short of its end, on either side of
+            # it). One that only skims a surface (along a face, past a corner) has them all on
+            # one side and proves nothing about them.
+            p = self.params
+            rays, columns = np.nonzero(seen_through[:, ~keep])
+            cosine = (direction[rays] * self._memory_ray[~keep][columns]).sum(axis=1)
+            aligned = (cosine >= math.cos(p.sweep_ray_rad)) & (
+                across[:, ~keep][rays, columns] < p.sweep_ray_m
+            )
+            crossed = np.zeros(len(carved), dtype=bool)
+            crossed[columns[aligned]] = True
+            signed = rel[..., 0] * direction[:, None, 1] - rel[..., 1] * direction[:, None, 0]
+            near = _pairwise(carved, self._memory) <= p.sweep_surface_m
+            for ray, k in zip(rays, columns, strict=True):
+                if not crossed[k]:
+                    side = signed[ray, near[k] & short[ray]]
+                    crossed[k] = (side > p.sweep_ray_m).any() and (side < -p.sweep_ray_m).any()
+            keep[~keep] = ~np.asarray(forget(carved, crossed), dtype=bool)
         elif not forget:
             return carved
         self._memory, self._memory_seen_s = self._memory[keep], self._memory_seen_s[keep]
+        self._memory_ray = self._memory_ray[keep]
         return carved
 
     def _path_between(self, s0: float, s1: float) -> np.ndarray:
@@ -598,12 +632,12 @@ class Navigator:
             # Something moves: the trail it leaves in the memory is not there any more, and
             # (while yielding is on) that trail is where it sweeps.
 
-            def swept(carved: np.ndarray) -> np.ndarray:
+            def swept(carved: np.ndarray, crossed: np.ndarray) -> np.ndarray:
                 if moving_points is not None:
                     return np.ones(len(carved), dtype=bool)
                 # A point on a known surface (a corner seen at a grazing angle) never moved.
                 off_map = self.known_map.clearance(carved) > p.known_tolerance_m
-                self._sweep.add(carved[off_map], time_s)
+                self._sweep.add(carved[off_map & crossed], time_s)
                 return self._sweep.distance(carved) <= p.sweep_member_m
 
             if tracing:
@@ -611,7 +645,7 @@ class Navigator:
             else:
                 self._carve(pose, ranges_m)
         self._sweep.forget(time_s)
-        self._remember(seen, time_s)
+        self._remember(seen, time_s, xy)
         memory = self._memory
         if len(self._sweep):
             # What lies on the sweep is the moving obstacle's business: the yield's.

@@ -95,11 +95,6 @@ def _entries_while_tracking(result, tolerance_m: float) -> int:
 # on this machine; see the issue notes). Each entry names the only criteria allowed to fail there;
 # any other failure, anywhere, fails the test.
 KNOWN_GAPS = {
-    **{
-        (t, a, "paper-s4"): {"contact"}  # the 0.3 m/s obstacle catches the robot from the side
-        for t in TRACKERS
-        for a in AVOIDERS
-    },
     # Circles round the crate, in some builds until time runs out, in others it gets there.
     ("kanayama", "fuzzy", "paper-s1"): {"goal", "inflated"},
     ("smc", "fuzzy", "paper-s3"): {"inflated"},  # rejoining after an avoidance, by < 1 cm
@@ -260,12 +255,12 @@ def test_cli_bad_input_is_one_line_and_exit_2(tmp_path, args, fragment):
 
 
 def test_yielding_to_the_moving_obstacle_avoids_contact_on_scenario_4():
-    """With ``yield_to_moving`` the robot waits where its path meets the shuttle's sweep and
-    crosses once the shuttle has gone by (off by default: see KNOWN_GAPS)."""
-    result = evaluate(
-        "paper-s4", tracker="smc", avoider="fuzzy", decision=DecisionParams(yield_to_moving=True)
-    )
+    """By default the robot waits where its path meets the shuttle's sweep and crosses once the
+    shuttle has gone by; without the yield, reactive avoidance alone is caught by it."""
+    result = evaluate("paper-s4", tracker="smc", avoider="fuzzy")
     m = result.metrics
     assert m["reached_goal"] and m["collisions"] == 0
-    default = evaluate("paper-s4", tracker="smc", avoider="fuzzy").metrics
-    assert default["collisions"] > 0  # reactive avoidance alone is caught by the shuttle
+    reactive = evaluate(
+        "paper-s4", tracker="smc", avoider="fuzzy", decision=DecisionParams(yield_to_moving=False)
+    ).metrics
+    assert reactive["collisions"] > 0
