@@ -147,6 +147,8 @@ class DecisionParams:
             short of its end, more than this far on either side (it crosses their surface: a
             ray grazing a static face or corner has them all on one side).
         sweep_surface_m: See ``sweep_ray_m``.
+        sweep_proof_n: ...and only when so for this many control periods in a row (a lost or
+            noisy reading may reach too far once).
         sweep_member_m: An unexpected point this close to the sweep belongs to the moving
             obstacle: the yield deals with it, the avoider does not.
         yield_distance_m: The robot's centre waits at least this far from the sweep's points.
@@ -185,6 +187,7 @@ class DecisionParams:
     sweep_ray_rad: float = math.radians(5.0)
     sweep_ray_m: float = 0.005
     sweep_surface_m: float = 0.05
+    sweep_proof_n: int = 2
     yield_distance_m: float = 0.2
     yield_lookahead_m: float = 0.5
     yield_watch_m: float = 0.45
@@ -458,6 +461,7 @@ class Navigator:
         self._memory = np.zeros((0, 2))
         self._memory_seen_s = np.zeros(0)
         self._memory_ray = np.zeros((0, 2))  # the direction of the ray that hit each point
+        self._memory_proved = np.zeros(0, dtype=int)  # periods in a row each was proved gone
         self._motion = MotionEstimate()
         p = self.params
         self._sweep = Sweep(
@@ -517,19 +521,23 @@ class Navigator:
     def _remember(self, points: np.ndarray, time_s: float, xy: np.ndarray) -> None:
         keep = time_s - self._memory_seen_s <= self.params.memory_s
         memory, seen, ray = self._memory[keep], self._memory_seen_s[keep], self._memory_ray[keep]
+        proved = self._memory_proved[keep]
         if len(points):
             # A new hit within 2 cm of a remembered one refreshes it instead of piling up.
             if len(memory):
                 near = np.hypot(*(memory[:, None, :] - points[None, :, :]).transpose(2, 0, 1))
                 refreshed = (near < 0.02).any(axis=1)
                 seen = np.where(refreshed, time_s, seen)
+                proved = np.where(refreshed, 0, proved)
                 fresh = ~(near < 0.02).any(axis=0)
                 points = points[fresh]
             memory = np.vstack((memory, points))
             seen = np.concatenate((seen, np.full(len(points), time_s)))
             away = points - xy
             ray = np.vstack((ray, away / np.maximum(np.hypot(*away.T), 1e-9)[:, None]))
+            proved = np.concatenate((proved, np.zeros(len(points), dtype=int)))
         self._memory, self._memory_seen_s, self._memory_ray = memory, seen, ray
+        self._memory_proved = proved
 
     def _carve(
         self, pose: np.ndarray, ranges_m: np.ndarray, forget: bool | Callable = True
@@ -569,7 +577,8 @@ class Navigator:
             # ray that hit it (the same line of sight now reaches farther), or crosses a
             # surface of remembered points (some of them, short of its end, on either side of
             # it). One that only skims a surface (along a face, past a corner) has them all on
-            # one side and proves nothing about them.
+            # one side and proves nothing about them. A lost or noisy reading may reach too far
+            # once: it takes ``sweep_proof_n`` periods in a row.
             p = self.params
             rays, columns = np.nonzero(seen_through[:, ~keep])
             cosine = (direction[rays] * self._memory_ray[~keep][columns]).sum(axis=1)
@@ -584,11 +593,15 @@ class Navigator:
                 if not crossed[k]:
                     side = signed[ray, near[k] & short[ray]]
                     crossed[k] = (side > p.sweep_ray_m).any() and (side < -p.sweep_ray_m).any()
-            keep[~keep] = ~np.asarray(forget(carved, crossed), dtype=bool)
+            now = np.zeros(len(keep), dtype=bool)
+            now[~keep] = crossed
+            self._memory_proved = np.where(now, self._memory_proved + 1, 0)
+            proved = self._memory_proved[~keep] >= p.sweep_proof_n
+            keep[~keep] = ~np.asarray(forget(carved, proved), dtype=bool)
         elif not forget:
             return carved
         self._memory, self._memory_seen_s = self._memory[keep], self._memory_seen_s[keep]
-        self._memory_ray = self._memory_ray[keep]
+        self._memory_ray, self._memory_proved = self._memory_ray[keep], self._memory_proved[keep]
         return carved
 
     def _path_between(self, s0: float, s1: float) -> np.ndarray:

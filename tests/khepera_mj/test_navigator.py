@@ -181,31 +181,36 @@ def test_a_sweep_counts_only_long_traces_and_forgets_them():
     assert len(sweep) == 0 and np.isinf(sweep.distance(np.zeros((1, 2))))[0]
 
 
-def test_only_a_ray_through_remembered_points_proves_them_gone_not_one_grazing_their_face():
+def proved_gone(pose: np.ndarray, periods: int) -> dict[tuple[float, float], bool]:
+    """Which points of a remembered face (x = 2 m, hit by rays heading +x) the rays from pose,
+    seeing nothing for some periods in a row, prove gone (see DecisionParams.sweep_ray_m)."""
     nav = straight_navigator()
     face = np.column_stack((np.full(21, 2.0), np.linspace(0.5, 0.7, 21)))  # 1 cm apart
-    nav._remember(face, 0.0, np.array([1.5, 0.6]))  # hit by rays heading +x
+    nav._remember(face, 0.0, np.array([1.5, 0.6]))
     proved = {}
 
-    def record(carved, crossed):
+    def record(carved, gone):
         proved.update(
-            {(round(x, 3), round(y, 3)): c for (x, y), c in zip(carved, crossed, strict=True)}
+            {(round(x, 3), round(y, 3)): g for (x, y), g in zip(carved, gone, strict=True)}
         )
         return np.zeros(len(carved), dtype=bool)
 
-    # Driving up beside the face (1 cm from it): the forward rays pass its points, all on
-    # one side of them, and prove nothing.
-    nav._carve(np.array([2.01, 0.3, math.pi / 2]), no_echo(), forget=record)
-    assert proved and not any(proved.values())
-    proved.clear()
-    # The ray that hit (2.0, 0.6) now reaches past it: gone.
-    nav._carve(np.array([1.5, 0.6, 0.0]), no_echo(), forget=record)
-    assert proved[(2.0, 0.6)]
-    proved.clear()
+    for _ in range(periods):
+        nav._carve(pose, no_echo(), forget=record)
+    return proved
+
+
+def test_only_a_ray_through_remembered_points_proves_them_gone_not_one_grazing_their_face():
+    # Driving up beside the face (1 cm from it): the forward rays pass its points, all on one
+    # side of them, and prove nothing.
+    beside = proved_gone(np.array([2.01, 0.3, math.pi / 2]), periods=3)
+    assert beside and not any(beside.values())
+    # The ray that hit (2.0, 0.6) now reaches past it: gone, once seen so twice in a row.
+    assert not proved_gone(np.array([1.5, 0.6, 0.0]), periods=1)[(2.0, 0.6)]
+    assert proved_gone(np.array([1.5, 0.6, 0.0]), periods=2)[(2.0, 0.6)]
     # A ray from elsewhere crossing the face at (2.0, 0.6), points on either side: gone.
-    heading = math.atan2(0.3, 0.4)
-    nav._carve(np.array([1.6, 0.3, heading]), no_echo(), forget=record)
-    assert proved[(2.0, 0.6)]
+    crossing = np.array([1.6, 0.3, math.atan2(0.3, 0.4)])
+    assert proved_gone(crossing, periods=2)[(2.0, 0.6)]
 
 
 def test_yield_settings_are_validated():
