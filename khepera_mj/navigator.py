@@ -35,6 +35,7 @@ import math
 from collections.abc import Callable, Sequence
 
 import numpy as np
+from scipy.sparse.csgraph import connected_components
 
 from controllers.kinematics import (
     posture_error,
@@ -148,6 +149,33 @@ class DecisionParams:
         rejoin_align_rad: Before it drives along the connector the robot turns in place
             until its heading is within this of the connector's direction...
         rejoin_turn_radps: ...at most this fast (rad/s).
+        yield_to_moving: Yield to an obstacle seen moving (see :class:`Sweep`) instead of
+            avoiding it reactively.
+        sweep_memory_s: How long a point that something moved through is kept in the sweep.
+        sweep_link_m: Swept points this close together belong to one obstacle's trace...
+        sweep_min_points: ...which counts once it has this many points...
+        sweep_min_span_m: ...spread over at least this length (longer than a static obstacle,
+            whose silhouette a grazing ray may seem to see through).
+        sweep_ray_rad: A seen-through point joins the sweep only if it is proved gone: the
+            ray passes within ``sweep_ray_m`` of it and within this angle of the direction of
+            the ray that hit it...
+        sweep_ray_m: ...or the ray has remembered points within ``sweep_surface_m`` of it, and
+            short of its end, more than this far on either side (it crosses their surface: a
+            ray grazing a static face or corner has them all on one side).
+        sweep_surface_m: See ``sweep_ray_m``.
+        sweep_proof_n: ...and only when so for this many control periods in a row (a lost or
+            noisy reading may reach too far once).
+        sweep_member_m: An unexpected point this close to the sweep belongs to the moving
+            obstacle: the yield deals with it, the avoider does not.
+        yield_distance_m: The robot's centre waits at least this far from the sweep's points.
+        yield_lookahead_m: How far along the reference, from the reference point, the sweep
+            is looked for.
+        yield_watch_m: Readings this close to where the path crosses the sweep tell whether
+            the obstacle has gone by.
+        yield_pass_m: It has gone by once seen at least this far to the side of the path,
+            moving away from it...
+        yield_pass_s: ...within this long before now.
+        yield_speed_factor: The reference runs this many times faster across the sweep.
     """
 
     robot_radius_m: float = 0.07
@@ -171,13 +199,35 @@ class DecisionParams:
     rejoin_known_clearance_m: float = 0.05
     rejoin_align_rad: float = math.radians(20.0)
     rejoin_turn_radps: float = 1.5
+    yield_to_moving: bool = True
+    sweep_memory_s: float = 20.0
+    sweep_link_m: float = 0.3
+    sweep_min_points: int = 5
+    sweep_min_span_m: float = 0.22
+    sweep_member_m: float = 0.1
+    sweep_ray_rad: float = math.radians(5.0)
+    sweep_ray_m: float = 0.005
+    sweep_surface_m: float = 0.05
+    sweep_proof_n: int = 2
+    yield_distance_m: float = 0.2
+    yield_lookahead_m: float = 0.5
+    yield_watch_m: float = 0.45
+    yield_pass_m: float = 0.08
+    yield_pass_s: float = 0.5
+    yield_speed_factor: float = 2.0
 
     def __post_init__(self) -> None:
         if self.exit_rule not in EXIT_RULES:
             raise ValueError(f"exit_rule: expected one of {EXIT_RULES}, got {self.exit_rule!r}")
+        if not isinstance(self.yield_to_moving, bool):
+            raise ValueError(f"yield_to_moving: expected a bool, got {self.yield_to_moving!r}")
+        if not (isinstance(self.yield_speed_factor, float | int) and self.yield_speed_factor >= 1):
+            raise ValueError(
+                f"yield_speed_factor: expected a number >= 1, got {self.yield_speed_factor!r}"
+            )
         for field in dataclasses.fields(self):
             value = getattr(self, field.name)
-            if field.name == "exit_rule":
+            if field.name in ("exit_rule", "yield_to_moving"):
                 continue
             if not (isinstance(value, float | int) and math.isfinite(value) and value >= 0):
                 raise ValueError(f"{field.name}: expected a finite number >= 0, got {value!r}")
@@ -213,6 +263,8 @@ class NavigatorStep:
         obstacle_xy_m: The unexpected obstacle point avoided, if any.
         n_unexpected: How many unexpected points the sensors returned this period.
         shield_scale: Fraction of the controller's linear speed the safety shield let through.
+        yielding: True while the robot waits for a moving obstacle to go by (the mode is then
+            ``AVOIDING``: the reference waits, and the tracker holds the robot where it is).
     """
 
     wheels: WheelSpeeds
@@ -222,6 +274,7 @@ class NavigatorStep:
     obstacle_xy_m: tuple[float, float] | None
     n_unexpected: int
     shield_scale: float = 1.0
+    yielding: bool = False
 
 
 class MotionEstimate:
@@ -275,6 +328,104 @@ class MotionEstimate:
         if np.hypot(*velocity) < self.moving_mps:
             return None, None
         return cluster, velocity
+
+
+def has_gone_by(
+    times_s: np.ndarray, offsets_m: np.ndarray, now_s: float, pass_m: float, pass_s: float
+) -> bool:
+    """Whether an obstacle watched where it crosses the path has gone by.
+
+    The rule of the yield: it has gone by when its latest sighting, no older than ``pass_s``,
+    lies at least ``pass_m`` to one side of the path and at least ``pass_m / 2`` farther to that
+    side than an earlier sighting of the last ``pass_s`` (it is moving away from the path, not
+    towards it).
+
+    Args:
+        times_s: Times of the sightings (s), increasing.
+        offsets_m: Signed distance of each sighting to the side of the path (m).
+        now_s: The present (s).
+        pass_m: How far to the side counts as gone by (m).
+        pass_s: How old a sighting may be (s).
+    """
+    t = np.asarray(times_s, dtype=float)
+    q = np.asarray(offsets_m, dtype=float)
+    recent = t >= now_s - pass_s
+    t, q = t[recent], q[recent]
+    if len(q) < 2 or abs(q[-1]) < pass_m:
+        return False
+    away = (q[-1] - q[:-1]) * np.sign(q[-1])
+    return bool((away >= pass_m / 2).any())
+
+
+class Sweep:
+    """Where obstacles seen moving have been: the points that something moved through.
+
+    A remembered unexpected point that a later ray sees through was occupied for a while only;
+    kept for ``memory_s``, such points trace the region an obstacle sweeps (a shuttle going
+    back and forth along a line leaves that line).
+    """
+
+    def __init__(
+        self, memory_s: float, link_m: float = 0.3, min_points: int = 5, min_span_m: float = 0.3
+    ) -> None:
+        self.memory_s = float(memory_s)
+        self.link_m, self.min_points, self.min_span_m = link_m, min_points, min_span_m
+        self.points = np.zeros((0, 2))
+        self.times_s = np.zeros(0)
+        self._active = np.zeros((0, 2))
+
+    def __len__(self) -> int:
+        """How many points make up traces long enough to count (see :attr:`active`)."""
+        return len(self._active)
+
+    @property
+    def active(self) -> np.ndarray:
+        """The points (K, 2) of the traces that count: groups of points chained by links of at
+        most ``link_m``, with at least ``min_points`` points spread over ``min_span_m``."""
+        return self._active
+
+    def _update(self) -> None:
+        n = len(self.points)
+        if n < self.min_points:
+            self._active = np.zeros((0, 2))
+            return
+        _, labels = connected_components(_pairwise(self.points, self.points) <= self.link_m)
+        keep = np.zeros(n, dtype=bool)
+        for label in np.unique(labels):
+            group = labels == label
+            if group.sum() >= self.min_points:
+                keep |= group & (
+                    _pairwise(self.points[group], self.points[group]).max() >= self.min_span_m
+                )
+        self._active = self.points[keep]
+
+    def add(self, points: np.ndarray, time_s: float) -> None:
+        """Adds points (N, 2), world frame (m); one within 2 cm of a kept one refreshes it."""
+        points = np.asarray(points, dtype=float).reshape(-1, 2)
+        if len(points) == 0:
+            return
+        if len(self.points):
+            near = _pairwise(self.points, points) < 0.02
+            self.times_s = np.where(near.any(axis=1), float(time_s), self.times_s)
+            points = points[~near.any(axis=0)]
+        self.points = np.vstack((self.points, points))
+        self.times_s = np.concatenate((self.times_s, np.full(len(points), float(time_s))))
+        self._update()
+
+    def forget(self, time_s: float) -> None:
+        """Drops the points older than ``memory_s``."""
+        keep = time_s - self.times_s <= self.memory_s
+        if not keep.all():
+            self.points, self.times_s = self.points[keep], self.times_s[keep]
+            self._update()
+
+    def distance(self, xy: np.ndarray) -> np.ndarray:
+        """Distance (m) from each of the points (N, 2) to the nearest point of a trace that
+        counts (inf if none)."""
+        xy = np.asarray(xy, dtype=float).reshape(-1, 2)
+        if len(self._active) == 0:
+            return np.full(len(xy), np.inf)
+        return _pairwise(xy, self._active).min(axis=1, initial=np.inf)
 
 
 class Navigator:
@@ -341,7 +492,18 @@ class Navigator:
         self._avoid_since_s = 0.0
         self._memory = np.zeros((0, 2))
         self._memory_seen_s = np.zeros(0)
+        self._memory_ray = np.zeros((0, 2))  # the direction of the ray that hit each point
+        self._memory_proved = np.zeros(0, dtype=int)  # periods in a row each was proved gone
         self._motion = MotionEstimate()
+        p = self.params
+        self._sweep = Sweep(
+            p.sweep_memory_s, p.sweep_link_m, p.sweep_min_points, p.sweep_min_span_m
+        )
+        self._last_motion_s = -math.inf
+        self._watch_times_s = np.zeros(0)
+        self._watch_points = np.zeros((0, 2))
+        self._yield: str | None = None  # None, "hold" (waiting) or "cross" (hurrying across)
+        self._cross_until_s = 0.0
         self.mode_switches = 0
         _reset(self.tracker)
         _reset(self.avoider)
@@ -393,29 +555,47 @@ class Navigator:
         unexpected = self.unexpected_mask(pose, ranges)
         return self.hit_points(pose, np.where(unexpected, ranges, np.inf))
 
-    def _remember(self, points: np.ndarray, time_s: float) -> None:
+    def _remember(self, points: np.ndarray, time_s: float, xy: np.ndarray) -> None:
         keep = time_s - self._memory_seen_s <= self.params.memory_s
-        memory, seen = self._memory[keep], self._memory_seen_s[keep]
+        memory, seen, ray = self._memory[keep], self._memory_seen_s[keep], self._memory_ray[keep]
+        proved = self._memory_proved[keep]
         if len(points):
             # A new hit within 2 cm of a remembered one refreshes it instead of piling up.
             if len(memory):
                 near = np.hypot(*(memory[:, None, :] - points[None, :, :]).transpose(2, 0, 1))
                 refreshed = (near < 0.02).any(axis=1)
                 seen = np.where(refreshed, time_s, seen)
+                proved = np.where(refreshed, 0, proved)
                 fresh = ~(near < 0.02).any(axis=0)
                 points = points[fresh]
             memory = np.vstack((memory, points))
             seen = np.concatenate((seen, np.full(len(points), time_s)))
-        self._memory, self._memory_seen_s = memory, seen
+            away = points - xy
+            ray = np.vstack((ray, away / np.maximum(np.hypot(*away.T), 1e-9)[:, None]))
+            proved = np.concatenate((proved, np.zeros(len(points), dtype=int)))
+        self._memory, self._memory_seen_s, self._memory_ray = memory, seen, ray
+        self._memory_proved = proved
 
-    def _carve(self, pose: np.ndarray, ranges_m: np.ndarray) -> None:
+    def _carve(
+        self, pose: np.ndarray, ranges_m: np.ndarray, forget: bool | Callable = True
+    ) -> np.ndarray:
         """Forgets remembered points that a ray now sees through (the obstacle has moved).
 
         A remembered point within 1.5 cm of a ray, and more than 3 cm short of where that ray
         now ends (its hit, or its maximum range when it saw nothing), is no longer there.
+
+        Args:
+            pose: ``(x_m, y_m, heading_rad)``.
+            ranges_m: This period's readings.
+            forget: Whether to drop the points from the memory, or only to find them; or a
+                function called with the points seen through (K, 2) and whether each is proved
+                gone (K,) (see ``sweep_ray_m``), that says which to drop.
+
+        Returns:
+            The points seen through (K, 2).
         """
         if len(self._memory) == 0:
-            return
+            return np.zeros((0, 2))
         ranges = np.asarray(ranges_m, dtype=float)
         reach = np.where(np.isfinite(ranges), ranges, self._max_ranges)
         valid = reach > 0.0  # an ultrasonic 0 ("too near to measure") carves nothing
@@ -425,9 +605,41 @@ class Navigator:
         rel = self._memory[None, :, :] - origin[:, None, :]
         along = (rel * direction[:, None, :]).sum(axis=2)
         across = np.abs(rel[..., 0] * direction[:, None, 1] - rel[..., 1] * direction[:, None, 0])
-        seen_through = (across < 0.015) & (along > 0.0) & (along < reach[valid][:, None] - 0.03)
+        short = (along > 0.0) & (along < reach[valid][:, None] - 0.03)
+        seen_through = (across < 0.015) & short
         keep = ~seen_through.any(axis=0)
+        carved = self._memory[~keep]
+        if callable(forget):
+            # A ray that sees through a remembered point proves it gone if it runs along the
+            # ray that hit it (the same line of sight now reaches farther), or crosses a
+            # surface of remembered points (some of them, short of its end, on either side of
+            # it). One that only skims a surface (along a face, past a corner) has them all on
+            # one side and proves nothing about them. A lost or noisy reading may reach too far
+            # once: it takes ``sweep_proof_n`` periods in a row.
+            p = self.params
+            rays, columns = np.nonzero(seen_through[:, ~keep])
+            cosine = (direction[rays] * self._memory_ray[~keep][columns]).sum(axis=1)
+            aligned = (cosine >= math.cos(p.sweep_ray_rad)) & (
+                across[:, ~keep][rays, columns] < p.sweep_ray_m
+            )
+            crossed = np.zeros(len(carved), dtype=bool)
+            crossed[columns[aligned]] = True
+            signed = rel[..., 0] * direction[:, None, 1] - rel[..., 1] * direction[:, None, 0]
+            near = _pairwise(carved, self._memory) <= p.sweep_surface_m
+            for ray, k in zip(rays, columns, strict=True):
+                if not crossed[k]:
+                    side = signed[ray, near[k] & short[ray]]
+                    crossed[k] = (side > p.sweep_ray_m).any() and (side < -p.sweep_ray_m).any()
+            now = np.zeros(len(keep), dtype=bool)
+            now[~keep] = crossed
+            self._memory_proved = np.where(now, self._memory_proved + 1, 0)
+            proved = self._memory_proved[~keep] >= p.sweep_proof_n
+            keep[~keep] = ~np.asarray(forget(carved, proved), dtype=bool)
+        elif not forget:
+            return carved
         self._memory, self._memory_seen_s = self._memory[keep], self._memory_seen_s[keep]
+        self._memory_ray, self._memory_proved = self._memory_ray[keep], self._memory_proved[keep]
+        return carved
 
     def _path_between(self, s0: float, s1: float) -> np.ndarray:
         i0, i1 = np.searchsorted(self._path_s, (s0, s1))
@@ -464,10 +676,31 @@ class Navigator:
         seen = self.hit_points(pose, np.where(unexpected, ranges_m, np.inf))
         moving_points, moving_velocity = self._motion.update(time_s, seen, xy)
         if moving_points is not None:
-            # Something moves: the trail it leaves in the memory is not there any more.
-            self._carve(pose, ranges_m)
-        self._remember(seen, time_s)
+            self._last_motion_s = time_s
+        tracing = p.yield_to_moving and time_s - self._last_motion_s <= p.sweep_memory_s
+        if moving_points is not None or tracing:
+            # Something moves: the trail it leaves in the memory is not there any more, and
+            # (while yielding is on) that trail is where it sweeps.
+
+            def swept(carved: np.ndarray, crossed: np.ndarray) -> np.ndarray:
+                if moving_points is not None:
+                    return np.ones(len(carved), dtype=bool)
+                # A point on a known surface (a corner seen at a grazing angle) never moved.
+                off_map = self.known_map.clearance(carved) > p.known_tolerance_m
+                self._sweep.add(carved[off_map & crossed], time_s)
+                return self._sweep.distance(carved) <= p.sweep_member_m
+
+            if tracing:
+                self._carve(pose, ranges_m, forget=swept)
+            else:
+                self._carve(pose, ranges_m)
+        self._sweep.forget(time_s)
+        self._remember(seen, time_s, xy)
         memory = self._memory
+        if len(self._sweep):
+            # What lies on the sweep is the moving obstacle's business: the yield's.
+            memory = memory[self._sweep.distance(memory) > p.sweep_member_m]
+            self._watch(seen, time_s)
         self.moving_velocity_mps = moving_velocity
 
         sampled_from, sampled_at = self.trajectory, self.reference_time_s
@@ -476,10 +709,27 @@ class Navigator:
         margin = p.robot_radius_m + p.path_margin_m
         rim_distance, bearing = self._polar(pose, memory)
 
+        crossing = self._crossing(s_now) if len(self._sweep) else None
+        if self._yield == "cross" and (crossing is None or s_now >= self._cross_until_s):
+            self._yield = None
         if np.hypot(*(xy - self.goal_xy_m)) < self.goal_tolerance_m:
+            self._yield = None
             self._set_mode(Mode.ARRIVED)
+        elif self._yield == "hold":
+            if crossing is None:  # the sweep is forgotten: nothing has moved for a long time
+                self._yield = None
+                self._set_mode(Mode.TRACKING)
+            elif self._gone_by(crossing, time_s):
+                self._yield = "cross"
+                self._cross_until_s = crossing[1] + 0.5 * p.yield_distance_m
+                self._set_mode(Mode.TRACKING)
+        elif self.mode == Mode.TRACKING and crossing is not None and self._yield is None:
+            self._approach_sweep(crossing, s_now, current.v_mps * dt_s, time_s)
+        if self._yield == "hold" or self.mode == Mode.ARRIVED:
+            pass
         elif self.mode == Mode.TRACKING and not self._aligning:
             if self._threat(memory, rim_distance, bearing, s_now, margin):
+                self._yield = None
                 self._set_mode(Mode.AVOIDING)
                 self._avoid_since_s = time_s
                 _reset(self.avoider)
@@ -512,7 +762,11 @@ class Navigator:
         if self.mode == Mode.ARRIVED:
             wheels = WheelSpeeds(0.0, 0.0)
         else:
-            if self.mode == Mode.AVOIDING:
+            if self._yield == "hold":
+                # The reference waits where the path meets the sweep, at rest.
+                view = None
+                wheels = self.tracker(pose, _at_rest(reference), dt_s)
+            elif self.mode == Mode.AVOIDING:
                 obstacle = memory[int(np.argmin(rim_distance))]
                 view = self._view(pose, ranges_m, unexpected, obstacle, s_now)
                 wheels = self.avoider(pose, view, dt_s)
@@ -523,6 +777,12 @@ class Navigator:
                 view = None
                 turn = float(np.clip(3.0 * error[2], -p.rejoin_turn_radps, p.rejoin_turn_radps))
                 wheels = wheel_speeds_from_unicycle(0.0, turn, self._wheel_base_m)
+            elif self._yield == "cross":
+                # Across the sweep in a hurry, behind the obstacle that has just gone by.
+                view = None
+                factor = p.yield_speed_factor
+                wheels = self.tracker(pose, _sped_up(reference, factor), dt_s)
+                self.reference_time_s += factor * dt_s
             else:
                 self._aligning = False
                 view = None
@@ -551,7 +811,76 @@ class Navigator:
             error=error,
             obstacle_xy_m=obstacle_xy,
             n_unexpected=len(seen),
+            yielding=self._yield == "hold",
         )
+
+    # ------------------------------------------------------------------------------------------
+    # The yield to a moving obstacle.
+
+    def _watch(self, seen: np.ndarray, time_s: float) -> None:
+        """Keeps this period's unexpected hits for the last ``yield_pass_s``."""
+        keep = self._watch_times_s >= time_s - self.params.yield_pass_s
+        self._watch_times_s = np.concatenate(
+            (self._watch_times_s[keep], np.full(len(seen), time_s))
+        )
+        self._watch_points = np.vstack((self._watch_points[keep], seen))
+
+    def _crossing(self, s_now: float) -> tuple[float, float, np.ndarray, np.ndarray] | None:
+        """Where the reference ahead first comes within ``yield_distance_m`` of the sweep.
+
+        Returns:
+            ``(s_enter_m, s_exit_m, crossing_xy_m, normal)``: the arc lengths where the path
+            enters and leaves the sweep's neighbourhood, the path point nearest the sweep in
+            between, and the path's left normal there; ``None`` when the sweep is not ahead.
+        """
+        p = self.params
+        i0, i1, i2 = np.searchsorted(
+            self._path_s, (s_now, s_now + p.yield_lookahead_m, s_now + p.rejoin_search_m)
+        )
+        path = self._path[i0 : max(i2, i0 + 1)]
+        if len(path) < 2:
+            return None
+        distance = self._sweep.distance(path)
+        inside = distance < p.yield_distance_m
+        if not inside[: max(i1 - i0, 1)].any():
+            return None
+        k_in = int(np.argmax(inside))
+        outside = np.flatnonzero(~inside[k_in:])
+        k_out = k_in + int(outside[0]) if len(outside) else len(path) - 1
+        k_mid = k_in + int(np.argmin(distance[k_in : max(k_out, k_in + 1)]))
+        tangent = path[min(k_mid + 1, len(path) - 1)] - path[max(k_mid - 1, 0)]
+        tangent = tangent / max(float(np.hypot(*tangent)), 1e-9)
+        normal = np.array([-tangent[1], tangent[0]])
+        s = self._path_s[i0 : i0 + len(path)]
+        return float(s[k_in]), float(s[k_out]), path[k_mid], normal
+
+    def _gone_by(self, crossing: tuple, time_s: float) -> bool:
+        """Whether the obstacle watched near the crossing has gone by (see
+        :func:`has_gone_by`); per period, the hit nearest the path is the one that counts."""
+        p = self.params
+        _, _, centre, normal = crossing
+        rel = self._watch_points - centre
+        near = np.hypot(*rel.T) <= p.yield_watch_m if len(rel) else np.zeros(0, bool)
+        if not near.any():
+            return False
+        times, offsets = self._watch_times_s[near], rel[near] @ normal
+        unique = np.unique(times)
+        nearest = [offsets[times == t][int(np.argmin(np.abs(offsets[times == t])))] for t in unique]
+        return has_gone_by(unique, np.asarray(nearest), time_s, p.yield_pass_m, p.yield_pass_s)
+
+    def _approach_sweep(self, crossing: tuple, s_now: float, step_m: float, time_s: float) -> None:
+        """Tracking towards the sweep: cross it if the obstacle has just gone by (or the
+        reference is already in it), else stop the reference where the path meets it."""
+        s_enter, s_exit = crossing[:2]
+        if s_now + step_m < s_enter:
+            return
+        if s_now >= s_enter or self._gone_by(crossing, time_s):
+            self._yield = "cross"
+            self._cross_until_s = s_exit + 0.5 * self.params.yield_distance_m
+        else:
+            self._yield = "hold"
+            self.reference_time_s = self.trajectory.time_at_arclength(s_enter)
+            self._set_mode(Mode.AVOIDING)
 
     def _set_mode(self, mode: Mode) -> None:
         if mode != self.mode:
@@ -783,6 +1112,26 @@ class Navigator:
             d_right_m=sector(-150.0, -45.0),
             prefer_side=prefer,
         )
+
+
+def _at_rest(sample: TrajectorySample) -> TrajectorySample:
+    return dataclasses.replace(sample, v_mps=0.0, w_radps=0.0, dv_mps2=0.0, dw_radps2=0.0)
+
+
+def _sped_up(sample: TrajectorySample, factor: float) -> TrajectorySample:
+    """The sample as seen on a reference clock running ``factor`` times faster."""
+    return dataclasses.replace(
+        sample,
+        v_mps=factor * sample.v_mps,
+        w_radps=factor * sample.w_radps,
+        dv_mps2=factor**2 * sample.dv_mps2,
+        dw_radps2=factor**2 * sample.dw_radps2,
+    )
+
+
+def _pairwise(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Distances (N, M) between points a (N, 2) and b (M, 2)."""
+    return np.hypot(a[:, None, 0] - b[None, :, 0], a[:, None, 1] - b[None, :, 1])
 
 
 def _reset(controller: object) -> None:

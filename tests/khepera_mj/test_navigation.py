@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from khepera_mj.evaluation import evaluate, load
-from khepera_mj.navigator import Mode
+from khepera_mj.navigator import DecisionParams, Mode
 from khepera_mj.scenario import AVOIDERS, TRACKERS, builtin_names, load_scenario
 
 pytestmark = pytest.mark.sim
@@ -95,11 +95,6 @@ def _entries_while_tracking(result, tolerance_m: float) -> int:
 # on this machine; see the issue notes). Each entry names the only criteria allowed to fail there;
 # any other failure, anywhere, fails the test.
 KNOWN_GAPS = {
-    **{
-        (t, a, "paper-s4"): {"contact"}  # the 0.3 m/s obstacle catches the robot from the side
-        for t in TRACKERS
-        for a in AVOIDERS
-    },
     # Circles round the crate, in some builds until time runs out, in others it gets there.
     ("kanayama", "fuzzy", "paper-s1"): {"goal", "inflated"},
     # Resuming at the nearest path point after a fuzzy-avoider deflection (clear-ahead rule),
@@ -278,3 +273,15 @@ def test_reward_is_progress_along_the_reference_without_jumps(name, avoider):
         assert sum(rewards) == pytest.approx(task.trajectory.length_m, abs=0.06)
     else:
         assert task.navigator.rejoins > 0
+
+
+def test_yielding_to_the_moving_obstacle_avoids_contact_on_scenario_4():
+    """By default the robot waits where its path meets the shuttle's sweep and crosses once the
+    shuttle has gone by; without the yield, reactive avoidance alone is caught by it."""
+    result = evaluate("paper-s4", tracker="smc", avoider="fuzzy")
+    m = result.metrics
+    assert m["reached_goal"] and m["collisions"] == 0
+    reactive = evaluate(
+        "paper-s4", tracker="smc", avoider="fuzzy", decision=DecisionParams(yield_to_moving=False)
+    ).metrics
+    assert reactive["collisions"] > 0

@@ -9,7 +9,14 @@ import pytest
 
 from controllers.kinematics import unicycle_from_wheel_speeds, wheel_speeds_from_unicycle
 from controllers.types import WheelSpeeds
-from khepera_mj.navigator import DecisionParams, MotionEstimate, Navigator, SensorLayout
+from khepera_mj.navigator import (
+    DecisionParams,
+    MotionEstimate,
+    Navigator,
+    SensorLayout,
+    Sweep,
+    has_gone_by,
+)
 from khepera_mj.safety import ShieldParams, predicted_positions, shield
 from planners.trajectory import ReferenceTrajectory
 from planners.world import Box, WorldMap, distance_to_polyline
@@ -164,3 +171,70 @@ def test_the_wall_follower_rejoins_through_a_clear_connector_turning_in_place_fi
     np.testing.assert_allclose(path[0], [1.2, 1.02], atol=1e-9)  # starts at the robot...
     np.testing.assert_allclose(path[-1], [2.7, 1.0], atol=1e-9)  # ...ends at the goal
     assert distance_to_polyline(obstacle, path).min() > 0.07 + 0.02  # body margin kept
+
+
+def test_an_obstacle_has_gone_by_only_once_it_moves_away_to_the_side():
+    t = np.array([0.0, 0.1, 0.2])
+    # In front (offset 0), then 15 cm to the left: gone by.
+    assert has_gone_by(t, np.array([0.0, 0.01, 0.15]), 0.25, pass_m=0.08, pass_s=0.5)
+    # Coming in from the right towards the path: not yet.
+    assert not has_gone_by(t, np.array([-0.2, -0.15, -0.01]), 0.25, pass_m=0.08, pass_s=0.5)
+    # Moving in from the far left towards the path, still beside it: not gone by either.
+    assert not has_gone_by(t, np.array([0.3, 0.2, 0.12]), 0.25, pass_m=0.08, pass_s=0.5)
+    # The sightings are too old.
+    assert not has_gone_by(t, np.array([0.0, 0.01, 0.15]), 2.0, pass_m=0.08, pass_s=0.5)
+
+
+def test_a_sweep_counts_only_long_traces_and_forgets_them():
+    sweep = Sweep(memory_s=5.0, link_m=0.3, min_points=5, min_span_m=0.22)
+    short = np.column_stack((np.linspace(0.0, 0.1, 6), np.zeros(6)))
+    sweep.add(short, time_s=0.0)
+    assert len(sweep) == 0  # a static obstacle's width, not a trace
+    sweep.add(np.column_stack((np.linspace(0.15, 0.4, 6), np.zeros(6))), time_s=1.0)
+    assert len(sweep) == 12
+    assert sweep.distance(np.array([[0.2, 0.1]]))[0] == pytest.approx(0.1, abs=0.011)
+    sweep.forget(5.5)  # the first points are 5.5 s old: what is left spans only 0.25 m
+    assert len(sweep) == 6
+    sweep.forget(7.0)
+    assert len(sweep) == 0 and np.isinf(sweep.distance(np.zeros((1, 2))))[0]
+
+
+def proved_gone(pose: np.ndarray, periods: int) -> dict[tuple[float, float], bool]:
+    """Which points of a remembered face (x = 2 m, hit by rays heading +x) the rays from pose,
+    seeing nothing for some periods in a row, prove gone (see DecisionParams.sweep_ray_m)."""
+    nav = straight_navigator()
+    face = np.column_stack((np.full(21, 2.0), np.linspace(0.5, 0.7, 21)))  # 1 cm apart
+    nav._remember(face, 0.0, np.array([1.5, 0.6]))
+    proved = {}
+
+    def record(carved, gone):
+        proved.update(
+            {(round(x, 3), round(y, 3)): g for (x, y), g in zip(carved, gone, strict=True)}
+        )
+        return np.zeros(len(carved), dtype=bool)
+
+    for _ in range(periods):
+        nav._carve(pose, no_echo(), forget=record)
+    return proved
+
+
+def test_only_a_ray_through_remembered_points_proves_them_gone_not_one_grazing_their_face():
+    # Driving up beside the face (1 cm from it): the forward rays pass its points, all on one
+    # side of them, and prove nothing.
+    beside = proved_gone(np.array([2.01, 0.3, math.pi / 2]), periods=3)
+    assert beside and not any(beside.values())
+    # The ray that hit (2.0, 0.6) now reaches past it: gone, once seen so twice in a row.
+    assert not proved_gone(np.array([1.5, 0.6, 0.0]), periods=1)[(2.0, 0.6)]
+    assert proved_gone(np.array([1.5, 0.6, 0.0]), periods=2)[(2.0, 0.6)]
+    # A ray from elsewhere crossing the face at (2.0, 0.6), points on either side: gone.
+    crossing = np.array([1.6, 0.3, math.atan2(0.3, 0.4)])
+    assert proved_gone(crossing, periods=2)[(2.0, 0.6)]
+
+
+def test_yield_settings_are_validated():
+    with pytest.raises(ValueError, match="yield_speed_factor"):
+        DecisionParams(yield_speed_factor=0.5)
+    with pytest.raises(ValueError, match="yield_to_moving"):
+        DecisionParams(yield_to_moving=1)
+    with pytest.raises(ValueError, match="yield_distance_m"):
+        DecisionParams(yield_distance_m=-0.1)
