@@ -176,6 +176,9 @@ class DecisionParams:
             moving away from it...
         yield_pass_s: ...within this long before now.
         yield_speed_factor: The reference runs this many times faster across the sweep.
+        yield_patience_s: A hold ends, and the sweep is dropped, once nothing has been seen
+            moving for this long (a shuttle passes again within one round trip; a "sweep" that
+            stays still was an artefact, e.g. of odometry drift, and is avoided instead).
     """
 
     robot_radius_m: float = 0.07
@@ -215,6 +218,7 @@ class DecisionParams:
     yield_pass_m: float = 0.08
     yield_pass_s: float = 0.5
     yield_speed_factor: float = 2.0
+    yield_patience_s: float = 8.0
 
     def __post_init__(self) -> None:
         if self.exit_rule not in EXIT_RULES:
@@ -410,6 +414,11 @@ class Sweep:
             points = points[~near.any(axis=0)]
         self.points = np.vstack((self.points, points))
         self.times_s = np.concatenate((self.times_s, np.full(len(points), float(time_s))))
+        self._update()
+
+    def clear(self) -> None:
+        """Forgets every point."""
+        self.points, self.times_s = np.zeros((0, 2)), np.zeros(0)
         self._update()
 
     def forget(self, time_s: float) -> None:
@@ -716,6 +725,9 @@ class Navigator:
             self._yield = None
             self._set_mode(Mode.ARRIVED)
         elif self._yield == "hold":
+            if time_s - self._last_motion_s > p.yield_patience_s:
+                self._sweep.clear()  # nothing moves there after all
+                crossing = None
             if crossing is None:  # the sweep is forgotten: nothing has moved for a long time
                 self._yield = None
                 self._set_mode(Mode.TRACKING)

@@ -199,6 +199,28 @@ def test_a_sweep_counts_only_long_traces_and_forgets_them():
     assert len(sweep) == 0 and np.isinf(sweep.distance(np.zeros((1, 2))))[0]
 
 
+def test_a_hold_on_a_sweep_where_nothing_moves_any_more_ends_after_the_patience():
+    # A trace across the path at x = 1.3, as a shuttle would leave it: the robot tracks up to
+    # yield_distance_m (0.2 m) short of it and holds there.
+    nav = straight_navigator()
+    trace = np.column_stack((np.full(8, 1.3), np.linspace(0.7, 1.3, 8)))
+    nav._sweep.add(trace, time_s=0.0)
+    nav._last_motion_s = 0.0
+    nav.reference_time_s = nav.trajectory.time_at_arclength(0.79)
+    pose = np.array([1.09, 1.0, 0.0])
+    t = 0.0
+    while nav._yield != "hold" and t < 1.0:
+        t += 0.02
+        nav.step(pose, no_echo(), t, 0.02)
+    assert nav._yield == "hold" and nav.mode.name == "AVOIDING"
+    held_at = nav.trajectory.sample(nav.reference_time_s).s_m
+    assert held_at == pytest.approx(0.81, abs=0.011)
+    patience = nav.params.yield_patience_s
+    assert nav.step(pose, no_echo(), patience - 0.1, 0.02).mode.name == "AVOIDING"
+    out = nav.step(pose, no_echo(), patience + 0.1, 0.02)
+    assert out.mode.name == "TRACKING" and nav._yield is None and len(nav._sweep) == 0
+
+
 def proved_gone(pose: np.ndarray, periods: int) -> dict[tuple[float, float], bool]:
     """Which points of a remembered face (x = 2 m, hit by rays heading +x) the rays from pose,
     seeing nothing for some periods in a row, prove gone (see DecisionParams.sweep_ray_m)."""
