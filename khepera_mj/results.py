@@ -150,7 +150,7 @@ def markdown(data: dict[str, Any]) -> str:
     rows.append(
         "| paper-s4: the robot avoids a moving obstacle (0.3 m/s) and returns to its reference "
         f"| qualitative (Figs. 41-43) | reached: {_yes(s4['reached_goal'])}, contacts: "
-        f"{s4['collisions']}, avoiding for {_fmt(s4['avoidance_time_s'], unit=' s')}, "
+        f"{s4['collisions']}, avoiding or yielding for {_fmt(s4['avoidance_time_s'], unit=' s')}, "
         f"min clearance {_fmt(s4['min_clearance_m'], 1000, 0, ' mm')} | "
         f"{_yes(s4['reached_goal'] and s4['collisions'] == 0)} |"
     )
@@ -186,7 +186,7 @@ def write_readme(path: str | Path, table: str) -> None:
     head, rest = text.split(BEGIN, 1)
     _, tail = rest.split(END, 1)
     block = (
-        f"{BEGIN}\nRegenerate with `{COMMAND}` (seed 0, about 2 minutes here). Where two "
+        f"{BEGIN}\nRegenerate with `{COMMAND}` (seed 0, about 40 s here). Where two "
         "verdicts stand, the first is on the default route (shortcut), the second on the "
         f"paper's planner's route (`--set planner.shortcut=false`).\n\n{table}\n{END}"
     )
