@@ -149,6 +149,13 @@ class DecisionParams:
         rejoin_align_rad: Before it drives along the connector the robot turns in place
             until its heading is within this of the connector's direction...
         rejoin_turn_radps: ...at most this fast (rad/s).
+        resume_align_near_m: With ``clear-ahead``, when the robot's centre is within this of
+            the known obstacles' inflated region (robot radius plus
+            ``rejoin_known_clearance_m``) as tracking resumes at the nearest path point, it
+            first turns in place (at most ``rejoin_turn_radps``, the reference waiting)...
+        resume_align_rad: ...until its heading is within this of the reference's: the
+            tracker's transient from a large heading error cuts corners (measured: into a
+            known obstacle's inflated region by up to 4 cm on paper-s3).
         yield_to_moving: Yield to an obstacle seen moving (see :class:`Sweep`) instead of
             avoiding it reactively.
         sweep_memory_s: How long a point that something moved through is kept in the sweep.
@@ -202,6 +209,8 @@ class DecisionParams:
     rejoin_known_clearance_m: float = 0.05
     rejoin_align_rad: float = math.radians(20.0)
     rejoin_turn_radps: float = 1.5
+    resume_align_near_m: float = 0.03
+    resume_align_rad: float = math.radians(35.0)
     yield_to_moving: bool = True
     sweep_memory_s: float = 20.0
     sweep_link_m: float = 0.3
@@ -239,10 +248,9 @@ class DecisionParams:
             raise ValueError(f"robot_radius_m: expected > 0, got {self.robot_radius_m!r}")
         if self.front_half_angle_rad > math.pi or self.exit_half_angle_rad > math.pi:
             raise ValueError("front_half_angle_rad, exit_half_angle_rad: expected <= pi")
-        if not 0.0 < self.rejoin_align_rad < math.pi:
-            raise ValueError(
-                f"rejoin_align_rad: expected in (0, pi), got {self.rejoin_align_rad!r}"
-            )
+        for name in ("rejoin_align_rad", "resume_align_rad"):
+            if not 0.0 < getattr(self, name) < math.pi:
+                raise ValueError(f"{name}: expected in (0, pi), got {getattr(self, name)!r}")
         if self.rejoin_turn_radps <= 0:
             raise ValueError(f"rejoin_turn_radps: expected > 0, got {self.rejoin_turn_radps!r}")
 
@@ -495,7 +503,7 @@ class Navigator:
         self._set_path()
         self.goal_approaches = 0
         self.rejoins = 0
-        self._aligning = False
+        self._aligning: bool | str = False  # True: connector; "resume": after clear-ahead
         self.mode = Mode.TRACKING
         self.reference_time_s = 0.0
         self._avoid_since_s = 0.0
@@ -755,6 +763,7 @@ class Navigator:
                     self._connect(xy, s_join)
                 else:
                     self.reference_time_s = self.trajectory.time_at_arclength(s_join)
+                    self._aligning = "resume" if self._resume_aligns(xy) else False
                 self._set_mode(Mode.TRACKING)
                 _reset(self.tracker)
 
@@ -783,11 +792,15 @@ class Navigator:
                 view = self._view(pose, ranges_m, unexpected, obstacle, s_now)
                 wheels = self.avoider(pose, view, dt_s)
                 obstacle_xy = view.obstacle_xy_m
-            elif self._aligning and abs(error[2]) > p.rejoin_align_rad:
-                # Turning in place towards the connector (the reference waits at its start):
-                # it moves the round body into nothing, so no threat check is needed meanwhile.
+            elif self._aligning and abs(error[2]) > (
+                p.resume_align_rad if self._aligning == "resume" else p.rejoin_align_rad
+            ):
+                # Turning in place towards the connector, or along the path where tracking
+                # resumes (the reference waits): it moves the round body into nothing, so no
+                # threat check is needed meanwhile.
                 view = None
-                turn = float(np.clip(3.0 * error[2], -p.rejoin_turn_radps, p.rejoin_turn_radps))
+                lim = p.rejoin_turn_radps
+                turn = float(np.clip(3.0 * error[2], -lim, lim))
                 wheels = wheel_speeds_from_unicycle(0.0, turn, self._wheel_base_m)
             elif self._yield == "cross":
                 # Across the sweep in a hurry, behind the obstacle that has just gone by.
@@ -1016,6 +1029,16 @@ class Navigator:
             return None
         s_join = self._join_point(xy, s_near, s_end, memory, margin)
         return None if s_join is None else (s_join, True)
+
+    def _resume_aligns(self, xy: np.ndarray) -> bool:
+        """Whether tracking, resumed at the nearest path point after a ``clear-ahead`` exit,
+        starts with a turn in place (until the heading is within ``resume_align_rad`` of the
+        reference's): only next to a known obstacle, where the tracker's transient from a
+        large heading error would cut into its inflated region (robot radius plus
+        ``rejoin_known_clearance_m``). Elsewhere it costs time and changes nothing."""
+        p = self.params
+        here = float(self.known_map.clearance(np.asarray(xy, dtype=float)[None])[0])
+        return here < p.robot_radius_m + p.rejoin_known_clearance_m + p.resume_align_near_m
 
     def _join_point(
         self, xy: np.ndarray, s_from: float, s_to: float, memory: np.ndarray, margin: float

@@ -97,9 +97,6 @@ def _entries_while_tracking(result, tolerance_m: float) -> int:
 KNOWN_GAPS = {
     # Circles round the crate, in some builds until time runs out, in others it gets there.
     ("kanayama", "fuzzy", "paper-s1"): {"goal", "inflated"},
-    # Resuming at the nearest path point after a fuzzy-avoider deflection (clear-ahead rule),
-    # the tracker's transient cuts into an inflated region by up to 4 cm.
-    ("smc", "fuzzy", "paper-s3"): {"inflated"},
 }
 
 

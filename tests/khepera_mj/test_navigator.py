@@ -173,6 +173,41 @@ def test_the_wall_follower_rejoins_through_a_clear_connector_turning_in_place_fi
     assert distance_to_polyline(obstacle, path).min() > 0.07 + 0.02  # body margin kept
 
 
+@pytest.mark.parametrize(
+    ("pose", "turns_in_place"),
+    [
+        ((1.5, 0.72, math.pi / 2), True),  # 0.12 m from the known box: inside 0.07+0.05+0.03
+        ((1.1, 1.25, math.pi / 2), False),  # far from every known obstacle
+    ],
+)
+def test_clear_ahead_resumes_with_a_turn_in_place_only_next_to_a_known_obstacle(
+    pose, turns_in_place
+):
+    nav = straight_navigator()  # exit_rule="clear-ahead"
+    nav.reference_time_s = nav.trajectory.time_at_arclength(0.5)
+    ranges = no_echo()
+    ranges[0] = 0.12  # an unexpected point on the path at x = 0.99
+    assert nav.step(np.array([0.8, 1.0, 0.0]), ranges, 0.0, 0.02).mode.name == "AVOIDING"
+    # Deflected, facing up (90 deg off the path's heading), the remembered point behind.
+    out = nav.step(np.array(pose), no_echo(), 1.0, 0.02)
+    assert out.mode.name == "TRACKING" and nav.rejoins == 0  # the nearest point, no connector
+    v, w = unicycle_from_wheel_speeds(out.wheels, 0.1054)
+    if turns_in_place:
+        assert v == pytest.approx(0.0, abs=1e-12) and w < 0  # clockwise, to face +x
+        waited = nav.reference_time_s
+        nav.step(np.array(pose), no_echo(), 1.02, 0.02)
+        assert nav.reference_time_s == waited  # the reference waits while it turns
+    else:
+        assert v > 0 and w == pytest.approx(0.0, abs=1e-9)  # the tracker's command
+
+
+def test_resume_align_setting_is_validated():
+    with pytest.raises(ValueError, match="resume_align_rad"):
+        DecisionParams(resume_align_rad=0.0)
+    with pytest.raises(ValueError, match="resume_align_near_m"):
+        DecisionParams(resume_align_near_m=-0.01)
+
+
 def test_an_obstacle_has_gone_by_only_once_it_moves_away_to_the_side():
     t = np.array([0.0, 0.1, 0.2])
     # In front (offset 0), then 15 cm to the left: gone by.
