@@ -95,7 +95,11 @@ def _entries_while_tracking(result, tolerance_m: float) -> int:
 # on this machine; see the issue notes). Each entry names the only criteria allowed to fail there;
 # any other failure, anywhere, fails the test.
 KNOWN_GAPS = {
-    # Circles round the crate, in some builds until time runs out, in others it gets there.
+    # The path runs through the crate; after the fuzzy avoider's deflection the nearest path
+    # point lies beside it and Kanayama's stiff cross-track gain steers back into it: it
+    # circles the crate until time runs out (0 contacts). Measured and rejected: resuming at
+    # the first point the obstacle leaves free, a connector on every clear-ahead exit, and a
+    # turn in place on every exit (each fixed this pair but broke or slowed others).
     ("kanayama", "fuzzy", "paper-s1"): {"goal", "inflated"},
 }
 
