@@ -11,20 +11,22 @@ Each control period the :class:`Navigator`
    so that an obstacle that slips out of the sensors' cones is not forgotten at once,
 3. decides the mode with hysteresis: it switches to ``AVOIDING`` when an unexpected point lies
    on the reference path just ahead (or very close in front of the robot), and back to
-   ``TRACKING`` once a point of the reference beyond the obstacle can be reached in a straight,
-   clear line,
+   ``TRACKING`` once nothing remembered is in the way (``clear-ahead``, for the fuzzy avoider)
+   or once the robot is back on the path beyond the obstacle (``path-regained``, for the
+   wall-follower); an obstacle seen moving is yielded to instead (see :class:`Sweep`),
 4. runs the tracker (sliding-mode, fuzzy or Kanayama) against the reference sampled at the
    navigator's own reference clock, or the avoider (fuzzy or wall-following) on the nearest
    unexpected point.
 
-While avoiding, the reference clock stops ("the reference waits"). On the way back the reference
-becomes a *connector*: a straight segment from where the robot is to a join point on the
-planned path beyond the obstacle, then the rest of the path. The join point is the first one
-at or ahead of the nearest path point that is at least ``rejoin_lead_m`` away, whose connector
-keeps the body off the remembered unexpected points and outside the known obstacles' inflated
-region, and beyond which the path is clear. The tracker thus starts on its reference, at rest,
-instead of chasing a reference point that may lie behind the robot, across the obstacle or
-round a known corner.
+While avoiding, the reference clock stops ("the reference waits"). After a ``clear-ahead``
+exit it resumes at the nearest path point at or ahead of where it waited; next to a known
+obstacle the robot first turns in place towards the reference's heading, so that the tracker's
+transient cannot cut into the obstacle's inflated region. After a ``path-regained`` exit the
+reference becomes a *connector*: a straight segment from where the robot is to a join point on
+the planned path beyond the obstacle, then the rest of the path. The join point is the first
+one at or ahead of the nearest path point that is at least ``rejoin_lead_m`` away, whose
+connector keeps the body off the remembered unexpected points and outside the known obstacles'
+inflated region, and beyond which the path is clear; the robot turns in place to face it first.
 """
 
 from __future__ import annotations
