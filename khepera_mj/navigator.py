@@ -915,19 +915,35 @@ class Navigator:
             self.mode = mode
 
     def _approach_goal(self, xy: np.ndarray) -> None:
-        """The reference ran out short of the goal (after an avoidance near its end): a new,
-        straight reference from here to the goal takes over, at the same speed."""
-        line = np.linspace(xy, self.goal_xy_m, 4)
+        """The reference ran out short of the goal (after an avoidance near its end, or while
+        the robot lagged far behind it). A straight reference from here to the goal takes
+        over, at the same speed, when that line keeps the robot's centre out of the known
+        obstacles' inflated region (or no nearer than it is); otherwise the planned reference
+        resumes at its point nearest the robot, so the robot never heads through a wall."""
         if np.hypot(*(self.goal_xy_m - xy)) < 1e-3:
             return
-        self.trajectory = ReferenceTrajectory.from_control_points(
-            line,
-            speed_mps=self.trajectory.speed_mps,
-            max_accel_mps2=self.trajectory.max_accel_mps2,
-            max_yaw_rate_radps=self.trajectory.max_yaw_rate_radps,
-        )
+        p = self.params
+        chord = float(np.hypot(*(self.goal_xy_m - xy)))
+        samples = np.linspace(xy, self.goal_xy_m, max(2, math.ceil(chord / 0.01) + 1))
+        here = float(self.known_map.clearance(xy[None])[0])
+        needed = min(p.robot_radius_m + p.rejoin_known_clearance_m, here) - 1e-6
+        planned = self._planned_trajectory
+        if (self.known_map.clearance(samples) >= needed).all():
+            line = np.linspace(xy, self.goal_xy_m, 4)
+            self.trajectory = ReferenceTrajectory.from_control_points(
+                line,
+                speed_mps=planned.speed_mps,
+                max_accel_mps2=planned.max_accel_mps2,
+                max_yaw_rate_radps=planned.max_yaw_rate_radps,
+            )
+            self.reference_time_s = 0.0
+        else:
+            self.trajectory = planned
+            s_near = float(planned.nearest_arclength(xy))
+            if s_near >= planned.length_m - 1e-6:  # the nearest point is the end: no way on
+                s_near = max(planned.length_m - p.rejoin_search_m, 0.0)
+            self.reference_time_s = planned.time_at_arclength(s_near)
         self._set_path()
-        self.reference_time_s = 0.0
         self.goal_approaches += 1
         _reset(self.tracker)
 

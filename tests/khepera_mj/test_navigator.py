@@ -295,3 +295,20 @@ def test_yield_settings_are_validated():
         DecisionParams(yield_to_moving=1)
     with pytest.raises(ValueError, match="yield_distance_m"):
         DecisionParams(yield_distance_m=-0.1)
+
+
+def test_when_the_reference_runs_out_the_robot_heads_for_the_goal_only_in_the_clear():
+    # The straight line from (1.2, 0.3) to the goal (2.7, 1.0) crosses the known box
+    # (1.4-1.6, 0-0.6): the planned reference resumes at its point nearest the robot instead.
+    nav = straight_navigator()
+    planned = nav.trajectory
+    nav.reference_time_s = planned.duration_s + 1.0
+    nav.step(np.array([1.2, 0.3, 0.0]), no_echo(), 0.0, 0.02)
+    assert nav.goal_approaches == 1 and nav.trajectory is planned
+    resumed = planned.sample(nav.reference_time_s)
+    assert resumed.x_m == pytest.approx(1.2, abs=0.02) and resumed.y_m == pytest.approx(1.0)
+    # From (2.3, 0.9) the line to the goal is clear: a straight reference takes over.
+    nav.reference_time_s = planned.duration_s + 1.0
+    nav.step(np.array([2.3, 0.9, 0.0]), no_echo(), 0.02, 0.02)
+    assert nav.goal_approaches == 2 and nav.trajectory is not planned
+    assert nav.trajectory.length_m == pytest.approx(np.hypot(0.4, 0.1), rel=1e-3)
