@@ -97,9 +97,11 @@ def _entries_while_tracking(result, tolerance_m: float) -> int:
 KNOWN_GAPS = {
     # The path runs through the crate; after the fuzzy avoider's deflection the nearest path
     # point lies beside it and Kanayama's stiff cross-track gain steers back into it: it
-    # circles the crate until time runs out (0 contacts). Measured and rejected: resuming at
-    # the first point the obstacle leaves free, a connector on every clear-ahead exit, and a
-    # turn in place on every exit (each fixed this pair but broke or slowed others).
+    # circles the crate (0 contacts) until its reference runs out, then rejoins the planned
+    # path and reaches the goal at 116 s of the 120 s limit, entering an inflated region once
+    # on the way (the goal may still fail: that margin is thin). Measured and rejected:
+    # resuming at the first point the obstacle leaves free, a connector on every clear-ahead
+    # exit, a turn in place on every exit (each fixed this pair but broke or slowed others).
     ("kanayama", "fuzzy", "paper-s1"): {"goal", "inflated"},
 }
 
