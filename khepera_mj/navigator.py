@@ -505,7 +505,9 @@ class Navigator:
         self._set_path()
         self.goal_approaches = 0
         self.rejoins = 0
-        self._aligning: bool | str = False  # True: connector; "resume": after clear-ahead
+        # A turn in place before tracking: None, "connector" (to face the connector) or
+        # "resume" (to face the reference after a clear-ahead exit).
+        self._aligning: str | None = None
         self.mode = Mode.TRACKING
         self.reference_time_s = 0.0
         self._avoid_since_s = 0.0
@@ -581,12 +583,11 @@ class Navigator:
         if len(points):
             # A new hit within 2 cm of a remembered one refreshes it instead of piling up.
             if len(memory):
-                near = np.hypot(*(memory[:, None, :] - points[None, :, :]).transpose(2, 0, 1))
-                refreshed = (near < 0.02).any(axis=1)
+                near = _pairwise(memory, points) < 0.02
+                refreshed = near.any(axis=1)
                 seen = np.where(refreshed, time_s, seen)
                 proved = np.where(refreshed, 0, proved)
-                fresh = ~(near < 0.02).any(axis=0)
-                points = points[fresh]
+                points = points[~near.any(axis=0)]
             memory = np.vstack((memory, points))
             seen = np.concatenate((seen, np.full(len(points), time_s)))
             away = points - xy
@@ -596,8 +597,8 @@ class Navigator:
         self._memory_proved = proved
 
     def _carve(
-        self, pose: np.ndarray, ranges_m: np.ndarray, forget: bool | Callable = True
-    ) -> np.ndarray:
+        self, pose: np.ndarray, ranges_m: np.ndarray, forget: Callable | None = None
+    ) -> None:
         """Forgets remembered points that a ray now sees through (the obstacle has moved).
 
         A remembered point within 1.5 cm of a ray, and more than 3 cm short of where that ray
@@ -606,15 +607,12 @@ class Navigator:
         Args:
             pose: ``(x_m, y_m, heading_rad)``.
             ranges_m: This period's readings.
-            forget: Whether to drop the points from the memory, or only to find them; or a
-                function called with the points seen through (K, 2) and whether each is proved
-                gone (K,) (see ``sweep_ray_m``), that says which to drop.
-
-        Returns:
-            The points seen through (K, 2).
+            forget: ``None`` to drop every point seen through; or a function called with the
+                points seen through (K, 2) and whether each is proved gone (K,) (see
+                ``sweep_ray_m``), that says which to drop.
         """
         if len(self._memory) == 0:
-            return np.zeros((0, 2))
+            return
         ranges = np.asarray(ranges_m, dtype=float)
         reach = np.where(np.isfinite(ranges), ranges, self._max_ranges)
         valid = reach > 0.0  # an ultrasonic 0 ("too near to measure") carves nothing
@@ -628,7 +626,7 @@ class Navigator:
         seen_through = (across < 0.015) & short
         keep = ~seen_through.any(axis=0)
         carved = self._memory[~keep]
-        if callable(forget):
+        if forget is not None:
             # A ray that sees through a remembered point proves it gone if it runs along the
             # ray that hit it (the same line of sight now reaches farther), or crosses a
             # surface of remembered points (some of them, short of its end, on either side of
@@ -654,11 +652,8 @@ class Navigator:
             self._memory_proved = np.where(now, self._memory_proved + 1, 0)
             proved = self._memory_proved[~keep] >= p.sweep_proof_n
             keep[~keep] = ~np.asarray(forget(carved, proved), dtype=bool)
-        elif not forget:
-            return carved
         self._memory, self._memory_seen_s = self._memory[keep], self._memory_seen_s[keep]
         self._memory_ray, self._memory_proved = self._memory_ray[keep], self._memory_proved[keep]
-        return carved
 
     def _path_between(self, s0: float, s1: float) -> np.ndarray:
         i0, i1 = np.searchsorted(self._path_s, (s0, s1))
@@ -765,7 +760,7 @@ class Navigator:
                     self._connect(xy, s_join)
                 else:
                     self.reference_time_s = self.trajectory.time_at_arclength(s_join)
-                    self._aligning = "resume" if self._resume_aligns(xy) else False
+                    self._aligning = "resume" if self._resume_aligns(xy) else None
                 self._set_mode(Mode.TRACKING)
                 _reset(self.tracker)
 
@@ -811,7 +806,7 @@ class Navigator:
                 wheels = self.tracker(pose, _sped_up(reference, factor), dt_s)
                 self.reference_time_s += factor * dt_s
             else:
-                self._aligning = False
+                self._aligning = None
                 view = None
                 wheels = self.tracker(pose, reference, dt_s)
                 self.reference_time_s += dt_s
@@ -923,12 +918,9 @@ class Navigator:
         if np.hypot(*(self.goal_xy_m - xy)) < 1e-3:
             return
         p = self.params
-        chord = float(np.hypot(*(self.goal_xy_m - xy)))
-        samples = np.linspace(xy, self.goal_xy_m, max(2, math.ceil(chord / 0.01) + 1))
-        here = float(self.known_map.clearance(xy[None])[0])
-        needed = min(p.robot_radius_m + p.rejoin_known_clearance_m, here) - 1e-6
         planned = self._planned_trajectory
-        if (self.known_map.clearance(samples) >= needed).all():
+        clear, _ = self._segments_out_of_inflation(xy, self.goal_xy_m[None])
+        if clear[0]:
             line = np.linspace(xy, self.goal_xy_m, 4)
             self.trajectory = ReferenceTrajectory.from_control_points(
                 line,
@@ -1014,13 +1006,14 @@ class Navigator:
         With the ``clear-ahead`` rule (for a reactive avoider that deflects the robot) the
         avoidance ends as soon as no remembered point is in the way; with ``path-regained``
         (for a contour follower, as in Bug2) the robot must also be back on the reference,
-        beyond where it left it, with the reference ahead clear. Either way the robot then
-        needs a clear connector to the path (see :meth:`_join_point`).
+        beyond where it left it, with the reference ahead clear, and then needs a clear
+        connector to the path (see :meth:`_join_point`).
 
         Returns:
             ``(s_m, connect)``: the arc length to resume at, and whether to reach it through a
-            connector (``False`` only when nothing unexpected is remembered and no connector
-            is clear: the reference then resumes at the nearest point, as planned).
+            connector (``False`` for ``clear-ahead``, and for ``path-regained`` when nothing
+            unexpected is remembered and no connector is clear: the reference then resumes at
+            the nearest point, as planned).
         """
         p = self.params
         s_end = s_wait + p.rejoin_search_m
@@ -1054,9 +1047,28 @@ class Navigator:
         reference's): only next to a known obstacle, where the tracker's transient from a
         large heading error would cut into its inflated region (robot radius plus
         ``rejoin_known_clearance_m``). Elsewhere it costs time and changes nothing."""
-        p = self.params
         here = float(self.known_map.clearance(np.asarray(xy, dtype=float)[None])[0])
-        return here < p.robot_radius_m + p.rejoin_known_clearance_m + p.resume_align_near_m
+        return here < self._inflation_m + self.params.resume_align_near_m
+
+    @property
+    def _inflation_m(self) -> float:
+        """The known obstacles' inflated region, from their surface (m): robot radius plus
+        ``rejoin_known_clearance_m`` (the planner's clearance)."""
+        return self.params.robot_radius_m + self.params.rejoin_known_clearance_m
+
+    def _segments_out_of_inflation(
+        self, xy: np.ndarray, ends: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Whether the straight segment from ``xy`` to each end (C, 2) keeps the robot's centre
+        out of the known obstacles' inflated region, or, where the robot already is inside it,
+        no nearer to them than it is; and the segments' samples (C, K, 2), 1 cm apart at most.
+        """
+        reach = np.hypot(*(ends - xy).T)
+        k = max(2, math.ceil(float(reach.max()) / 0.01) + 1)
+        samples = xy + np.linspace(0.0, 1.0, k)[None, :, None] * (ends - xy)[:, None, :]
+        here = float(self.known_map.clearance(xy[None])[0])
+        needed = min(self._inflation_m, here) - 1e-6
+        return (self.known_map.clearance(samples) >= needed).all(axis=1), samples
 
     def _join_point(
         self, xy: np.ndarray, s_from: float, s_to: float, memory: np.ndarray, margin: float
@@ -1084,13 +1096,7 @@ class Navigator:
         if not far.any():
             return None
         candidates, ends = candidates[far], ends[far]
-        # The connectors, sampled every centimetre at most: (C, K, 2).
-        k = max(2, math.ceil(float(reach.max()) / 0.01) + 1)
-        fractions = np.linspace(0.0, 1.0, k)[None, :, None]
-        samples = xy + fractions * (ends - xy)[:, None, :]
-        here = float(self.known_map.clearance(xy[None])[0])
-        needed = min(p.robot_radius_m + p.rejoin_known_clearance_m, here) - 1e-6
-        ok = (self.known_map.clearance(samples) >= needed).all(axis=1)
+        ok, samples = self._segments_out_of_inflation(xy, ends)
         if len(memory):
             body = p.robot_radius_m + p.rejoin_body_margin_m
             rel = memory - xy
@@ -1132,7 +1138,7 @@ class Navigator:
         self._set_path()
         self.reference_time_s = 0.0
         self.rejoins += 1
-        self._aligning = True
+        self._aligning = "connector"
 
     def _view(
         self,

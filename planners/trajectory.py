@@ -310,17 +310,19 @@ class ReferenceTrajectory:
         s = min(max(float(s_m), 0.0), self.length_m)
         return self._speed_time(s)[2]
 
+    def _parameter_scalar(self, s: float) -> float:
+        """:meth:`parameter_at_arclength` for one arc length, in plain floats."""
+        s = min(max(s, 0.0), float(self._u_of_s.x[-1]))
+        return min(max(self._fast_u.value(s)[0], 0.0), 1.0)
+
     def _position_scalar(self, s: float) -> tuple[float, float]:
         """:meth:`positions_at_arclength` for one arc length, in plain floats."""
-        s = min(max(s, 0.0), float(self._u_of_s.x[-1]))
-        u = min(max(self._fast_u.value(s)[0], 0.0), 1.0)
-        x, y = self._fast_p.value(u)
+        x, y = self._fast_p.value(self._parameter_scalar(s))
         return x, y
 
     def _geometry_scalar(self, s: float) -> tuple[float, float, float, float, float]:
         """:meth:`_geometry` for one arc length, in plain floats."""
-        s = min(max(s, 0.0), float(self._u_of_s.x[-1]))
-        u = min(max(self._fast_u.value(s)[0], 0.0), 1.0)
+        u = self._parameter_scalar(s)
         (x, dx, ddx, dddx), (y, dy, ddy, dddy) = self._fast_p.derivatives(u)
         sp2 = dx * dx + dy * dy
         sp = math.sqrt(sp2)
