@@ -430,6 +430,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("khepera-mj: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:
+        # The reader went away (``khepera-mj list | head``): stop quietly, as cat does. Python
+        # would otherwise report the pipe again when it flushes stdout at exit.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141
 
 
 if __name__ == "__main__":

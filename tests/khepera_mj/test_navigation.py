@@ -288,3 +288,17 @@ def test_yielding_to_the_moving_obstacle_avoids_contact_on_scenario_4():
         "paper-s4", tracker="smc", avoider="fuzzy", decision=DecisionParams(yield_to_moving=False)
     ).metrics
     assert reactive["collisions"] > 0
+
+
+def test_cli_output_into_a_closed_pipe_ends_quietly():
+    # `khepera-mj list | head -1`: the reader has gone before the listing is written.
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "khepera_mj.cli", "list"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    proc.stdout.close()
+    _, stderr = proc.communicate(timeout=120)
+    assert "Traceback" not in stderr and "Broken pipe" not in stderr, stderr
+    assert proc.returncode in (0, 141)
