@@ -10,6 +10,16 @@ with the posture error (x_e, y_e, a_e) of eq. 6. Default gains (REFERENCE.md's p
 Khepera IV, tracked well in a 20 ms kinematic study): ``Kx = 2 1/s``, ``Ky = 400 1/m^2``,
 ``Kth = 40 1/m``; at v_r = 0.15 m/s the linearised cross-track loop is
 ``s^2 + v_r Kth s + v_r^2 Ky = s^2 + 6 s + 9`` (critically damped at 3 1/s).
+
+One departure, switchable (``max_approach_rad=None`` gives the law as published): the
+cross-track term ``Ky y_e`` is bounded by ``Kth sin(max_approach_rad)``. The turn rate then
+vanishes at the approach angle ``a_e = -asin(Ky y_e / Kth)`` for every cross-track error, at
+most ``max_approach_rad`` from the path's heading; the literal law has no such heading once
+``|y_e| > Kth / Ky`` (0.1 m) and turns the robot nearly square to the path. Within
+``(Kth / Ky) sin(max_approach_rad)`` of the path (87 mm by default) the two laws are the same.
+It matters after an avoidance, when the path resumes behind the obstacle: a square approach
+drives back into it (measured on paper-s1 with the fuzzy avoider: the robot pinned at the crate
+for 45 s, goal at 116 s of 120), a 60 deg approach goes along it (goal at 70 s).
 """
 
 from __future__ import annotations
@@ -36,6 +46,9 @@ class KanayamaParams:
         kx_1ps: Along-track gain Kx, 1/s.
         ky_1pm2: Cross-track gain Ky, 1/m^2.
         kth_1pm: Heading gain Kth, 1/m.
+        max_approach_rad: Largest angle, rad, at which the robot closes in on the path from
+            far off (the cross-track term's bound, see the module docstring); ``None`` for the
+            published law.
         wheel_base_m: Wheel separation L, m.
         max_wheel_speed_mps: Wheel speed limit, m/s; both wheels are scaled together.
     """
@@ -43,6 +56,7 @@ class KanayamaParams:
     kx_1ps: float = 2.0
     ky_1pm2: float = 400.0
     kth_1pm: float = 40.0
+    max_approach_rad: float | None = math.radians(60.0)
     wheel_base_m: float = KHEPERA_WHEEL_BASE_M
     max_wheel_speed_mps: float = KHEPERA_MAX_WHEEL_SPEED_MPS
 
@@ -51,6 +65,11 @@ class KanayamaParams:
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0.0):
                 raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+        angle = self.max_approach_rad
+        if angle is not None and not (
+            isinstance(angle, (int, float)) and 0.0 < angle <= math.pi / 2.0
+        ):
+            raise ValueError(f"max_approach_rad must be None or in (0, pi/2], got {angle!r}")
 
 
 @dataclass(frozen=True)
@@ -88,7 +107,11 @@ class KanayamaTracker:
         x_e, y_e, a_e = posture_error(pose, reference)
         v_r = float(reference.v_mps)
         v = v_r * math.cos(a_e) + p.kx_1ps * x_e
-        w = float(reference.w_radps) + v_r * (p.ky_1pm2 * y_e + p.kth_1pm * math.sin(a_e))
+        cross = p.ky_1pm2 * y_e
+        if p.max_approach_rad is not None:
+            bound = p.kth_1pm * math.sin(p.max_approach_rad)
+            cross = min(max(cross, -bound), bound)
+        w = float(reference.w_radps) + v_r * (cross + p.kth_1pm * math.sin(a_e))
         self.last = KanayamaDiagnostics(x_e, y_e, a_e, v, w)
         return saturate_wheel_speeds(
             wheel_speeds_from_unicycle(v, w, p.wheel_base_m), p.max_wheel_speed_mps

@@ -47,6 +47,33 @@ def test_kanayama_converges_below_1mm(ref_name, start):
     assert run.rms_last(10.0) < 1e-3
 
 
+def _straight(t: float) -> RefSample:
+    return RefSample(0.15 * t, 0.0, 0.0, 0.15, 0.0, 0.0)
+
+
+def test_kanayama_bound_leaves_the_law_unchanged_near_the_path():
+    bounded, literal = KanayamaTracker(), KanayamaTracker(KanayamaParams(max_approach_rad=None))
+    ref = _straight(0.0)
+    # Ky y_e within Kth sin(60 deg): 0.08 m < 0.0866 m.
+    for pose in [(-0.02, 0.08, 0.3), (0.01, -0.08, -0.5), (0.0, 0.03, 1.0)]:
+        assert bounded(pose, ref, 0.02) == literal(pose, ref, 0.02)
+    assert bounded((0.0, 0.09, 0.0), ref, 0.02) != literal((0.0, 0.09, 0.0), ref, 0.02)
+
+
+def test_kanayama_bound_limits_the_approach_angle_from_far_off():
+    # 0.5 m left of a straight reference, heading along it: the literal law turns the robot
+    # nearly square to the path, the bounded one closes in at max_approach_rad.
+    bound = KanayamaParams().max_approach_rad
+    headings = {}
+    for name, angle in (("bounded", bound), ("literal", None)):
+        tracker = KanayamaTracker(KanayamaParams(max_approach_rad=angle))
+        run = run_tracking(tracker, _straight, (0.0, 0.5, 0.0), DURATION_S)
+        assert run.rms_last(10.0) < 1e-3
+        headings[name] = float(np.abs(np.unwrap(run.pose[:, 2])).max())
+    assert headings["bounded"] <= bound + math.radians(1.0)
+    assert headings["literal"] > math.radians(75.0)
+
+
 @pytest.mark.parametrize("ref_name", list(REFERENCES))
 def test_fuzzy_tracker_converges_with_a_larger_error(ref_name):
     ref = REFERENCES[ref_name]
@@ -182,6 +209,8 @@ def test_parameter_validation_and_reset():
         SlidingModeParams(min_divisor=1.5)
     with pytest.raises(ValueError, match="ky_1pm2"):
         KanayamaParams(ky_1pm2=-1.0)
+    with pytest.raises(ValueError, match="max_approach_rad"):
+        KanayamaParams(max_approach_rad=2.0)
     with pytest.raises(ValueError, match="d_stop_m"):
         FuzzyTrackerParams(d_stop_m=0.05, d_track_m=0.04)
     with pytest.raises(ValueError, match="dt_s"):

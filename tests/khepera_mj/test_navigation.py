@@ -92,18 +92,11 @@ def _entries_while_tracking(result, tolerance_m: float) -> int:
 
 
 # Where the package does not yet meet "every pair reaches the goal without contact" (measured
-# on this machine; see the issue notes). Each entry names the only criteria allowed to fail there;
-# any other failure, anywhere, fails the test.
-KNOWN_GAPS = {
-    # The path runs through the crate; after the fuzzy avoider's deflection the nearest path
-    # point lies beside it and Kanayama's stiff cross-track gain steers back into it: it
-    # circles the crate (0 contacts) until its reference runs out, then rejoins the planned
-    # path and reaches the goal at 116 s of the 120 s limit, entering an inflated region once
-    # on the way (the goal may still fail: that margin is thin). Measured and rejected:
-    # resuming at the first point the obstacle leaves free, a connector on every clear-ahead
-    # exit, a turn in place on every exit (each fixed this pair but broke or slowed others).
-    ("kanayama", "fuzzy", "paper-s1"): {"goal", "inflated"},
-}
+# on this machine; see the issue notes), each entry naming the only criteria allowed to fail
+# there: (tracker, avoider, scenario) -> {"goal", "contact", "inflated"}. Any other failure,
+# anywhere, fails the test. Empty since the Kanayama tracker's approach-angle bound (the last
+# entry was kanayama + fuzzy on paper-s1: pinned at the crate, goal at 116 s of 120).
+KNOWN_GAPS: dict[tuple[str, str, str], set[str]] = {}
 
 
 @pytest.mark.parametrize("name", sorted(builtin_names()))
