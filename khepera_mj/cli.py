@@ -222,6 +222,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             result.series,
             args.figure,
             title=f"{m['scenario']}: {m['tracker']} + {m['avoider']}",
+            replanned=result.task.replanned_routes,
         )
         print(f"wrote {args.figure}")
     if args.video:

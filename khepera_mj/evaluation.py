@@ -215,6 +215,7 @@ def compute_metrics(
         "cross_track_rmse_m": rms(cross),
         "avoidance_time_s": float(np.count_nonzero(mode == Mode.AVOIDING) * dt),
         "mode_switches": switches,
+        "replans": int(task.navigator.replans),
         "wheel_speed_variation": variation,
         "reference_wheel_speed_variation": ref_variation,
         "mean_slip_ratio": float(np.abs(finite_slip).mean()) if len(finite_slip) else 0.0,

@@ -120,14 +120,22 @@ def plot_episode(
     series: dict[str, np.ndarray],
     path: str | Path,
     title: str = "",
+    replanned=(),
 ) -> Path:
-    """Trajectory, tracking errors and wheel speeds of one episode, written to a PNG."""
+    """Trajectory, tracking errors and wheel speeds of one episode, written to a PNG.
+
+    ``replanned``: the routes planned anew after a stall (``NavigationTask.replanned_routes``),
+    drawn dashed over the off-line ``trajectory``."""
     fig = plt.figure(figsize=(13, 7.5))
     grid = fig.add_gridspec(3, 2, width_ratios=(1.15, 1.0))
     ax = fig.add_subplot(grid[:, 0])
     draw_world(ax, scenario)
     ref = trajectory.polyline(step_m=0.01)
     ax.plot(ref[:, 0], ref[:, 1], color="tab:red", lw=1.6, label="reference")
+    for k, route in enumerate(replanned):
+        line = route.polyline(step_m=0.01)
+        label = "replanned" if k == 0 else None
+        ax.plot(line[:, 0], line[:, 1], color="tab:orange", lw=1.4, ls="--", label=label)
     pose = series["pose"]
     mode = series["mode"]
     if len(pose):

@@ -27,6 +27,12 @@ the planned path beyond the obstacle, then the rest of the path. The join point 
 one at or ahead of the nearest path point that is at least ``rejoin_lead_m`` away, whose
 connector keeps the body off the remembered unexpected points and outside the known obstacles'
 inflated region, and beyond which the path is clear; the robot turns in place to face it first.
+
+Beyond the paper, a watchdog: when the robot stays put for ``stall_s`` (tracking and avoidance
+can drive each other into a dead end next to an obstacle, the shield stopping every forward
+move) or goes round an obstacle back onto its own track (a contour that never meets the path
+again), the navigator plans a new route from where the robot is, with the same
+planner, around the known map and the unexpected points it remembers.
 """
 
 from __future__ import annotations
@@ -47,8 +53,10 @@ from controllers.kinematics import (
 )
 from controllers.types import ObstacleView, WheelSpeeds
 from khepera_mj.safety import ShieldParams, shield
+from planners.errors import PlanningError
+from planners.roadmap import PlannerParams, plan
 from planners.trajectory import ReferenceTrajectory, TrajectorySample
-from planners.world import WorldMap, distance_to_polyline
+from planners.world import Circle, WorldMap, distance_to_polyline
 
 
 class Mode(enum.IntEnum):
@@ -188,6 +196,14 @@ class DecisionParams:
         yield_patience_s: A hold ends, and the sweep is dropped, once nothing has been seen
             moving for this long (a shuttle passes again within one round trip; a "sweep" that
             stays still was an artefact, e.g. of odometry drift, and is avoided instead).
+        replan_on_stall: When the robot has stayed within ``stall_radius_m`` of one spot for
+            ``stall_s`` (not while yielding), or has gone round an obstacle back onto its own
+            track while avoiding it, plan a new route from where it is to the goal around the known
+            map and the remembered unexpected points (needs the navigator's
+            ``planner_params``): the way out of a dead end that tracking and avoidance drive
+            each other into next to an obstacle, and of a contour followed for ever.
+        stall_s: See ``replan_on_stall``.
+        stall_radius_m: See ``replan_on_stall``.
     """
 
     robot_radius_m: float = 0.07
@@ -230,10 +246,15 @@ class DecisionParams:
     yield_pass_s: float = 0.5
     yield_speed_factor: float = 2.0
     yield_patience_s: float = 8.0
+    replan_on_stall: bool = True
+    stall_s: float = 6.0
+    stall_radius_m: float = 0.1
 
     def __post_init__(self) -> None:
         if self.exit_rule not in EXIT_RULES:
             raise ValueError(f"exit_rule: expected one of {EXIT_RULES}, got {self.exit_rule!r}")
+        if not isinstance(self.replan_on_stall, bool):
+            raise ValueError(f"replan_on_stall: expected a bool, got {self.replan_on_stall!r}")
         if not isinstance(self.yield_to_moving, bool):
             raise ValueError(f"yield_to_moving: expected a bool, got {self.yield_to_moving!r}")
         if not (isinstance(self.yield_speed_factor, float | int) and self.yield_speed_factor >= 1):
@@ -242,7 +263,7 @@ class DecisionParams:
             )
         for field in dataclasses.fields(self):
             value = getattr(self, field.name)
-            if field.name in ("exit_rule", "yield_to_moving"):
+            if field.name in ("exit_rule", "yield_to_moving", "replan_on_stall"):
                 continue
             if not (isinstance(value, float | int) and math.isfinite(value) and value >= 0):
                 raise ValueError(f"{field.name}: expected a finite number >= 0, got {value!r}")
@@ -258,6 +279,11 @@ class DecisionParams:
 
 
 UNSTICK_TURN_RADPS = 1.0
+REPLAN_CELL_M = 0.02  # remembered points join the replanning map as circles on this grid
+LOOP_TRACE_STEP_M = 0.05  # spacing of the avoidance trace the loop test looks back on
+LOOP_LENGTH_M = 1.0  # a return to the trace counts as a loop only after this much driving
+FREE_START_REACH_M = 0.3  # how far from a stalled robot the replanned route may start
+FREE_START_SLACK_M = 0.01  # see _free_start
 JOIN_STEP_M = 0.02  # spacing of the candidate join points along the path
 CONNECTOR_STEP_M = 0.025  # spacing of the connector's control points (< 2 mm off the path)
 DEFAULT_SHIELD = ShieldParams()
@@ -461,6 +487,14 @@ class Navigator:
         params: Decision-module settings.
         shield_params: Safety-shield settings (see :mod:`khepera_mj.safety`); ``None`` turns
             the shield off and sends the controllers' commands as they are.
+        planner_params: The off-line planner's settings, for replanning on a stall (see
+            ``DecisionParams.replan_on_stall``); ``None`` never replans.
+        rng: The replanner's random roadmap nodes come from here (default: seed 0).
+
+    Attributes:
+        replans: Routes planned anew after a stall in this episode.
+        failed_replans: Stalls after which no new route was found (the robot goes on as it
+            was and tries again after the next ``stall_s``).
     """
 
     def __init__(
@@ -474,12 +508,16 @@ class Navigator:
         layout: SensorLayout | None = None,
         params: DecisionParams | None = None,
         shield_params: ShieldParams | None = DEFAULT_SHIELD,
+        planner_params: PlannerParams | None = None,
+        rng: np.random.Generator | None = None,
     ) -> None:
         if goal_tolerance_m <= 0:
             raise ValueError(f"goal_tolerance_m: expected > 0, got {goal_tolerance_m!r}")
         self.trajectory = trajectory
-        self._planned_trajectory = trajectory
+        self._initial_trajectory = trajectory
         self.known_map = known_map
+        self.planner_params = planner_params
+        self._rng = rng if rng is not None else np.random.default_rng(0)
         self.tracker = tracker
         self.avoider = avoider
         self.goal_xy_m = np.asarray(goal_xy_m, dtype=float)
@@ -501,10 +539,21 @@ class Navigator:
 
     def reset(self) -> None:
         """Back to the start of the reference, tracking, with nothing remembered."""
-        self.trajectory = self._planned_trajectory
+        self.trajectory = self._planned_trajectory = self._initial_trajectory
         self._set_path()
         self.goal_approaches = 0
         self.rejoins = 0
+        self.replans = 0
+        self.failed_replans = 0
+        self._anchor_xy = np.full(2, np.inf)  # where the robot was when it last moved on
+        self._anchor_s = 0.0
+        self._pending: ReferenceTrajectory | None = None  # a new route after its lead-in
+        # Every unexpected point seen this episode, on the REPLAN_CELL_M grid (for replanning).
+        self._seen_cells: set[tuple[int, int]] = set()
+        # The current avoidance's trace: points LOOP_TRACE_STEP_M apart, and the distance
+        # driven (m) when each was laid down.
+        self._trace = np.zeros((0, 2))
+        self._trace_m = np.zeros(0)
         # A turn in place before tracking: None, "connector" (to face the connector) or
         # "resume" (to face the reference after a clear-ahead exit).
         self._aligning: str | None = None
@@ -710,6 +759,8 @@ class Navigator:
                 self._carve(pose, ranges_m)
         self._sweep.forget(time_s)
         self._remember(seen, time_s, xy)
+        if len(seen):
+            self._seen_cells.update(map(tuple, np.round(seen / REPLAN_CELL_M).astype(int)))
         memory = self._memory
         if len(self._sweep):
             # What lies on the sweep is the moving obstacle's business: the yield's.
@@ -749,6 +800,7 @@ class Navigator:
                 self._yield = None
                 self._set_mode(Mode.AVOIDING)
                 self._avoid_since_s = time_s
+                self._trace, self._trace_m = xy[None].copy(), np.zeros(1)
                 _reset(self.avoider)
         elif self.mode == Mode.AVOIDING and (
             time_s - self._avoid_since_s >= p.min_avoid_s or len(memory) == 0
@@ -764,12 +816,17 @@ class Navigator:
                 self._set_mode(Mode.TRACKING)
                 _reset(self.tracker)
 
+        if self.mode != Mode.ARRIVED and self._stalled(xy, time_s):
+            self._replan(xy)
         if (
             self.mode == Mode.TRACKING
             and self.reference_time_s >= self.trajectory.duration_s
             and np.hypot(*(xy - self.goal_xy_m)) >= self.goal_tolerance_m
         ):
-            self._approach_goal(xy)
+            if self._pending is not None:  # the lead-in of a new route is done
+                self._follow(self._pending)
+            else:
+                self._approach_goal(xy)
         if self.trajectory is sampled_from and self.reference_time_s == sampled_at:
             reference = current
         else:  # resumed elsewhere, or a new reference to the goal
@@ -938,6 +995,109 @@ class Navigator:
         self._set_path()
         self.goal_approaches += 1
         _reset(self.tracker)
+
+    # ------------------------------------------------------------------------------------------
+    # Replanning after a stall.
+
+    def _stalled(self, xy: np.ndarray, time_s: float) -> bool:
+        """Whether the robot has stayed within ``stall_radius_m`` of one spot for ``stall_s``
+        (a hold for a moving obstacle does not count), or, in one avoidance, has come back
+        within ``stall_radius_m`` of its own trace after driving ``LOOP_LENGTH_M`` since (it
+        goes round the obstacle: Bug1's test for a goal it cannot reach this way). The watch
+        then starts again."""
+        p = self.params
+        if not p.replan_on_stall or self.planner_params is None:
+            return False
+        if self.mode == Mode.AVOIDING and self._yield != "hold" and len(self._trace):
+            step = float(np.hypot(*(xy - self._trace[-1])))
+            if step >= LOOP_TRACE_STEP_M:
+                driven = self._trace_m[-1] + step
+                old = self._trace_m <= driven - LOOP_LENGTH_M
+                if old.any() and np.hypot(*(self._trace[old] - xy).T).min() < p.stall_radius_m:
+                    self._trace, self._trace_m = xy[None].copy(), np.zeros(1)
+                    self._anchor_xy, self._anchor_s = xy.copy(), time_s
+                    return True
+                self._trace = np.vstack((self._trace, xy))
+                self._trace_m = np.append(self._trace_m, driven)
+        if self._yield == "hold" or np.hypot(*(xy - self._anchor_xy)) > p.stall_radius_m:
+            self._anchor_xy, self._anchor_s = xy.copy(), time_s
+            return False
+        if time_s - self._anchor_s < p.stall_s:
+            return False
+        self._anchor_s = time_s
+        return True
+
+    def _replan(self, xy: np.ndarray) -> bool:
+        """A new route from the robot to the goal, planned as off-line (same planner settings)
+        on the known map with every unexpected point seen so far in the episode added as a
+        small circle (on the ``REPLAN_CELL_M`` grid; the short-term memory has forgotten most
+        of them, and an obstacle hiding between the IR rays may not be seen again in time),
+        except those on a moving obstacle's sweep.
+
+        The planner starts where the robot's centre is clear of the inflated obstacles: at
+        the robot, or at the nearest point reached by a straight segment that comes no nearer
+        to anything than the robot already is (a stalled robot is usually inside an inflated
+        region). The robot turns in place to face that segment, tracks it, turns to face the
+        route and tracks the route, each from rest. The new route is the plan from then on
+        (:attr:`planned_route`).
+
+        Returns:
+            Whether a route was found (else ``failed_replans`` counts it and nothing changes).
+        """
+        params = self.planner_params
+        cells = np.array(sorted(self._seen_cells), dtype=float).reshape(-1, 2) * REPLAN_CELL_M
+        if len(self._sweep) and len(cells):
+            cells = cells[self._sweep.distance(cells) > self.params.sweep_member_m]
+        extra = tuple(Circle(float(x), float(y), REPLAN_CELL_M, "seen") for x, y in cells)
+        world = WorldMap(
+            self.known_map.width_m, self.known_map.height_m, self.known_map.obstacles + extra
+        )
+        start = _free_start(world, xy, params.margin_m)
+        try:
+            if start is None:
+                raise PlanningError("no free start near the robot")
+            route = plan(world, start, self.goal_xy_m, params, self._rng)
+        except PlanningError:
+            self.failed_replans += 1
+            return False
+        old = self._planned_trajectory
+
+        def reference(points: np.ndarray) -> ReferenceTrajectory:
+            return ReferenceTrajectory.from_control_points(
+                points,
+                speed_mps=old.speed_mps,
+                max_accel_mps2=old.max_accel_mps2,
+                max_yaw_rate_radps=old.max_yaw_rate_radps,
+            )
+
+        self._planned_trajectory = reference(route.control_points)
+        if np.array_equal(start, xy):
+            self._follow(self._planned_trajectory)
+        else:
+            # Out of the inflated region first, straight; then the route, each after a turn in
+            # place (one spline through both would have a cusp where the route turns back).
+            self._follow(reference(np.linspace(xy, start, 4)))
+            self._pending = self._planned_trajectory
+        self.replans += 1
+        self._yield = None
+        self._set_mode(Mode.TRACKING)
+        _reset(self.avoider)
+        return True
+
+    def _follow(self, trajectory: ReferenceTrajectory) -> None:
+        """Tracking ``trajectory`` from its start, at rest, after a turn in place to face it."""
+        self.trajectory = trajectory
+        self._pending = None
+        self._set_path()
+        self.reference_time_s = 0.0
+        self._aligning = "connector"
+        _reset(self.tracker)
+
+    @property
+    def planned_route(self) -> ReferenceTrajectory:
+        """The route to the goal the navigator follows: the off-line plan, or the latest one
+        planned after a stall (``trajectory`` may be a connector or lead-in to it)."""
+        return self._planned_trajectory
 
     def _cone_points(
         self, pose: np.ndarray, ranges: np.ndarray, unexpected: np.ndarray
@@ -1186,6 +1346,31 @@ def _sped_up(sample: TrajectorySample, factor: float) -> TrajectorySample:
         dv_mps2=factor**2 * sample.dv_mps2,
         dw_radps2=factor**2 * sample.dw_radps2,
     )
+
+
+def _free_start(world: WorldMap, xy: np.ndarray, margin_m: float) -> np.ndarray | None:
+    """``xy`` if it is ``margin_m`` clear in ``world``, else the nearest such point (rings 1 cm
+    apart out to ``FREE_START_REACH_M``, 10 deg steps; on a ring, the clearest) whose straight
+    segment from ``xy`` comes no nearer to anything than ``xy`` is, less ``FREE_START_SLACK_M``
+    (the points seen stand in the map as 2 cm circles on a 2 cm grid: their surfaces are
+    jagged by about that much); ``None`` if there is none."""
+    here = float(world.clearance(xy[None])[0])
+    if here >= margin_m:
+        return xy.copy()
+    angles = np.radians(np.arange(0.0, 360.0, 10.0))
+    unit = np.column_stack((np.cos(angles), np.sin(angles)))
+    fractions = np.linspace(0.0, 1.0, 21)[1:]
+    for radius in np.arange(0.01, FREE_START_REACH_M + 1e-9, 0.01):
+        ends = xy + radius * unit
+        ok = world.clearance(ends) >= margin_m
+        if not ok.any():
+            continue
+        segments = xy + fractions[None, :, None] * (ends[ok] - xy)[:, None, :]
+        fine = (world.clearance(segments) >= here - FREE_START_SLACK_M).all(axis=1)
+        if fine.any():
+            candidates = ends[ok][fine]
+            return candidates[int(np.argmax(world.clearance(candidates)))]
+    return None
 
 
 def _pairwise(a: np.ndarray, b: np.ndarray) -> np.ndarray:

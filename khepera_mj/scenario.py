@@ -72,12 +72,15 @@ class PlannerSection:
 
 @dataclasses.dataclass(frozen=True)
 class NavigatorSection:
-    """The ``[navigator]`` table: which on-line controllers run and how fast."""
+    """The ``[navigator]`` table: which on-line controllers run and how fast, and whether the
+    robot plans a new route when it is stuck (``replan``, see
+    ``khepera_mj.navigator.DecisionParams.replan_on_stall``)."""
 
     tracker: str = "smc"
     avoider: str = "fuzzy"
     speed_mps: float = 0.15
     localization: str = "ground-truth"
+    replan: bool = True
 
 
 @dataclasses.dataclass(frozen=True)
@@ -371,7 +374,7 @@ def _planner(value: Any, where: str) -> PlannerSection:
 
 def _navigator(value: Any, where: str) -> NavigatorSection:
     table = _table(value, where)
-    _check_keys(table, where, ("tracker", "avoider", "speed", "localization"))
+    _check_keys(table, where, ("tracker", "avoider", "speed", "localization", "replan"))
     default = NavigatorSection()
     speed = _number(table.get("speed", default.speed_mps), f"{where}.speed", positive=True)
     if speed > 0.8:
@@ -387,6 +390,7 @@ def _navigator(value: Any, where: str) -> NavigatorSection:
             f"{where}.localization",
             LOCALIZATIONS,
         ),
+        replan=_boolean(table.get("replan", default.replan), f"{where}.replan"),
     )
 
 
@@ -570,6 +574,7 @@ _OVERRIDE_SECTIONS = {
         "avoider": "avoider",
         "speed": "speed_mps",
         "localization": "localization",
+        "replan": "replan",
     },
     "physics": {"friction": "friction", "time_limit": "time_limit_s"},
     "goal": {"tolerance": "goal_tolerance_m"},
@@ -657,6 +662,7 @@ def to_toml_data(scenario: Scenario) -> dict[str, Any]:
             "avoider": scenario.navigator.avoider,
             "speed": scenario.navigator.speed_mps,
             "localization": scenario.navigator.localization,
+            "replan": scenario.navigator.replan,
         },
         "physics": {
             "friction": scenario.physics.friction,

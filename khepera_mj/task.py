@@ -67,13 +67,18 @@ def make_avoider(name: str):
     raise ValueError(f"avoider: expected one of 'fuzzy', 'wall-following', got {name!r}")
 
 
-def plan_reference(scenario: Scenario) -> tuple[Plan, ReferenceTrajectory]:
-    """The off-line phase for a scenario: plan on the known map, then time-parametrise."""
-    params = PlannerParams(
+def planner_params(scenario: Scenario) -> PlannerParams:
+    """The planner settings of a scenario's ``[planner]`` table."""
+    return PlannerParams(
         node_count=scenario.planner.nodes,
         clearance_m=scenario.planner.clearance_m,
         shortcut=scenario.planner.shortcut,
     )
+
+
+def plan_reference(scenario: Scenario) -> tuple[Plan, ReferenceTrajectory]:
+    """The off-line phase for a scenario: plan on the known map, then time-parametrise."""
+    params = planner_params(scenario)
     rng = np.random.default_rng(scenario.planner.seed)
     result = plan(scenario.known_map, scenario.start_pose[:2], scenario.goal_xy_m, params, rng)
     trajectory = ReferenceTrajectory.from_control_points(
@@ -140,6 +145,7 @@ class NavigationTask(composer.Task):
         self._decision = decision or DecisionParams(
             exit_rule="path-regained" if self.avoider_name == "wall-following" else "clear-ahead",
             rejoin_known_clearance_m=scenario.planner.clearance_m,
+            replan_on_stall=scenario.navigator.replan,
         )
         self._arena = MazeArena(scenario, quality=quality_rendering)
         disturb = scenario.disturbances
@@ -318,6 +324,9 @@ class NavigationTask(composer.Task):
                 us_beam_half_angle_rad=self._robot.us_beam_half_angle_rad,
             ),
             params=self._decision,
+            planner_params=planner_params(self.scenario),
+            # Its own stream: replanning never shifts the episode's other random draws.
+            rng=np.random.default_rng([self.scenario.planner.seed, 1]),
         )
         angles, _ = self._robot.read_encoders(physics)
         self._odometry = Odometry(OdometryParams(wheel_radius_m=self.believed_wheel_radius_m))
@@ -333,6 +342,7 @@ class NavigationTask(composer.Task):
         self._command = WheelSpeeds(0.0, 0.0)
         self._applied = np.zeros(2)
         self.records = []
+        self.replanned_routes: list[ReferenceTrajectory] = []  # after each stall, in order
         self._is_robot_geom = None
 
     def _pose_estimate(self, physics) -> np.ndarray:
@@ -350,6 +360,8 @@ class NavigationTask(composer.Task):
         if self.autopilot:
             ranges = self._sense(physics, random_state)
             decided = self.navigator.step(pose, ranges, time_s, dt)
+            if self.navigator.replans > len(self.replanned_routes):
+                self.replanned_routes.append(self.navigator.planned_route)
             wheels = np.asarray(decided.wheels) + action
             self._mode = decided.mode
             ref = decided.reference

@@ -122,6 +122,19 @@ def test_builtin_scenarios_reach_the_goal_without_contact(name, tracker, avoider
         pytest.xfail(f"known gap: {'; '.join(failed.values())}")
 
 
+def test_a_robot_stuck_at_a_moved_obstacle_replans_and_reaches_the_goal():
+    # Seed 4 moves paper-s3's unexpected obstacles along the route: the avoidance of the
+    # bottle leaves the robot 12 mm from the upper wall, where it stays from 24 s on (the
+    # shield stops every forward move the tracker asks for, towards a reference that has run
+    # on round the wall's end).
+    jitter = {"disturbances.obstacle_jitter": 0.15}
+    stuck = evaluate("paper-s3", seed=4, overrides={**jitter, "navigator.replan": False})
+    assert not stuck.metrics["reached_goal"] and stuck.metrics["replans"] == 0
+    result = evaluate("paper-s3", seed=4, overrides=jitter)
+    m = result.metrics
+    assert m["reached_goal"] and m["collisions"] == 0 and m["replans"] >= 1, m
+
+
 def test_sliding_mode_tracks_better_than_fuzzy_on_the_tracking_scenario():
     smc = evaluate("paper-tracking", tracker="smc").metrics
     fuzzy = evaluate("paper-tracking", tracker="fuzzy").metrics

@@ -10,6 +10,7 @@ import pytest
 from controllers.kinematics import unicycle_from_wheel_speeds, wheel_speeds_from_unicycle
 from controllers.types import WheelSpeeds
 from khepera_mj.navigator import (
+    FREE_START_REACH_M,
     DecisionParams,
     MotionEstimate,
     Navigator,
@@ -18,6 +19,7 @@ from khepera_mj.navigator import (
     has_gone_by,
 )
 from khepera_mj.safety import ShieldParams, predicted_positions, shield
+from planners.roadmap import PlannerParams
 from planners.trajectory import ReferenceTrajectory
 from planners.world import Box, WorldMap, distance_to_polyline
 
@@ -312,3 +314,80 @@ def test_when_the_reference_runs_out_the_robot_heads_for_the_goal_only_in_the_cl
     nav.step(np.array([2.3, 0.9, 0.0]), no_echo(), 0.02, 0.02)
     assert nav.goal_approaches == 2 and nav.trajectory is not planned
     assert nav.trajectory.length_m == pytest.approx(np.hypot(0.4, 0.1), rel=1e-3)
+
+
+def stalled_navigator(**params) -> Navigator:
+    """The straight navigator with replanning on, and a tracker that cannot move the robot."""
+    nav = straight_navigator(**params)
+    nav.planner_params = PlannerParams(node_count=9)
+    return nav
+
+
+def stand(nav: Navigator, pose, ranges, seconds: float, t0: float = 0.0) -> float:
+    """Steps the navigator with the robot held at ``pose``; returns the time reached."""
+    t = t0
+    for _ in range(round(seconds / 0.02)):
+        nav.step(np.asarray(pose, dtype=float), ranges, t, 0.02)
+        t += 0.02
+    return t
+
+
+def test_a_stall_replans_from_the_robot_around_what_it_remembers():
+    nav = stalled_navigator()
+    planned = nav.trajectory
+    ranges = no_echo()
+    ranges[0] = 0.05  # an unexpected point on the path at x = 0.97, 0.12 m from the centre
+    pose = (0.85, 1.0, 0.0)
+    point = nav.unexpected_points(np.array(pose), ranges)
+    t = stand(nav, pose, ranges, DecisionParams().stall_s - 0.1)
+    assert nav.replans == 0 and nav.trajectory is planned  # not yet
+    t = stand(nav, pose, ranges, 0.2, t0=t)
+    assert nav.replans == 1 and nav.failed_replans == 0 and nav.mode.name == "TRACKING"
+    # Inside the point's inflated cell (0.07 + 0.05 from its 2 cm circle), the robot first
+    # backs away along a straight lead-in that comes no nearer to it...
+    lead_in = nav.trajectory.polyline(0.01)
+    np.testing.assert_allclose(lead_in[0], pose[:2], atol=1e-9)
+    assert 0.0 < np.hypot(*(lead_in[-1] - pose[:2])) <= FREE_START_REACH_M + 1e-9
+    assert distance_to_polyline(point, lead_in).min() >= 0.12 - 1e-9
+    # ...to the start of a new route to the goal that keeps the margin.
+    route = nav.planned_route
+    assert route is not planned
+    path = route.polyline(0.01)
+    np.testing.assert_allclose(path[0], lead_in[-1], atol=1e-9)
+    np.testing.assert_allclose(path[-1], [2.7, 1.0], atol=1e-9)
+    assert distance_to_polyline(point, path).min() >= 0.07 + 0.05 + 0.02 - 2e-3
+    # Once the lead-in's reference has run out, the route takes over.
+    nav.reference_time_s = nav.trajectory.duration_s
+    nav.step(np.array([*lead_in[-1], math.pi]), no_echo(), t, 0.02)
+    assert nav.trajectory is route and nav.goal_approaches == 0
+
+
+def test_no_replan_while_the_robot_moves_or_when_switched_off():
+    nav = stalled_navigator()
+    t = 0.0
+    for k in range(500):  # 10 s, moving on at 0.03 m/s
+        nav.step(np.array([0.3 + 0.0006 * k, 1.0, 0.0]), no_echo(), t, 0.02)
+        t += 0.02
+    assert nav.replans == 0
+    off = stalled_navigator(replan_on_stall=False)
+    stand(off, (0.85, 1.0, 0.0), no_echo(), 8.0)
+    assert off.replans == 0 and off.failed_replans == 0
+    without_planner = straight_navigator()  # planner_params=None: never replans
+    stand(without_planner, (0.85, 1.0, 0.0), no_echo(), 8.0)
+    assert without_planner.replans == 0 and without_planner.failed_replans == 0
+
+
+def test_a_failed_replan_is_counted_and_leaves_the_reference_alone():
+    nav = stalled_navigator()
+    nav.planner_params = PlannerParams(node_count=9, clearance_m=1.0)  # nowhere is free
+    planned = nav.trajectory
+    stand(nav, (0.85, 1.0, 0.0), no_echo(), 2 * DecisionParams().stall_s + 0.1)
+    assert nav.replans == 0 and nav.failed_replans == 2  # tried again after another stall
+    assert nav.trajectory is planned
+
+
+def test_stall_settings_are_validated():
+    with pytest.raises(ValueError, match="replan_on_stall"):
+        DecisionParams(replan_on_stall="yes")
+    with pytest.raises(ValueError, match="stall_s"):
+        DecisionParams(stall_s=-1.0)

@@ -101,6 +101,7 @@ def test_round_trip_through_toml_data(tmp_path):
         ),
         (lambda t: t + "\n[navigator]\ntracker = 'pid'\n", "navigator.tracker: expected one of"),
         (lambda t: t + "\n[navigator]\nspeed = -1.0\n", "navigator.speed"),
+        (lambda t: t + "\n[navigator]\nreplan = 'yes'\n", "navigator.replan"),
         (lambda t: t + "\n[physics]\nfriction = 0\n", "physics.friction"),
         (lambda t: t + "\n[planner]\nnodes = 2.5\n", "planner.nodes: expected an integer"),
         (lambda t: t.replace('name = "mine"', ""), "name: missing"),
@@ -144,6 +145,9 @@ def test_overrides_are_validated():
     changed = apply_overrides(scenario, dict([parse_override("navigator.speed=0.2")]))
     assert changed.navigator.speed_mps == 0.2
     assert apply_overrides(scenario, {"navigator.tracker": "fuzzy"}).navigator.tracker == "fuzzy"
+    assert scenario.navigator.replan is True
+    off = apply_overrides(scenario, dict([parse_override("navigator.replan=false")]))
+    assert off.navigator.replan is False
     with pytest.raises(ScenarioError, match=r"unknown key"):
         parse_override("navigator.colour=red")
     with pytest.raises(ScenarioError, match=r"navigator\.tracker"):

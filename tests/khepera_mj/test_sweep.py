@@ -184,6 +184,17 @@ def test_builtin_slip_study_is_the_issue_product():
     assert dict(study.fixed)["disturbances.obstacle_jitter"] > 0
 
 
+def test_builtin_clutter_study_compares_replanning_for_every_pair():
+    study = load_study("clutter-s3")
+    assert study.size == 72
+    assert dict(study.axes) == {
+        "navigator.tracker": ("smc", "fuzzy", "kanayama"),
+        "navigator.avoider": ("fuzzy", "wall-following"),
+        "navigator.replan": (True, False),
+    }
+    assert dict(study.fixed)["disturbances.obstacle_jitter"] > 0
+
+
 # ----------------------------------------------------------------------------------------------
 # Running studies.
 
