@@ -333,6 +333,7 @@ class NavigationTask(composer.Task):
         self._odometry.reset(self.scenario.start_pose, angles)
         self._reference_time_s = 0.0
         self._contact_pairs: set[tuple[int, int]] = set()
+        self._overlapping = False  # the body overlapped an obstacle's footprint last period
         self.contact_events = 0
         self._new_contacts = 0
         # Distance left along the reference being followed (m), and which reference that is.
@@ -416,6 +417,16 @@ class NavigationTask(composer.Task):
         self._odometry.update(angles)
         self._new_contacts = self._update_contacts(physics)
         pose = self._robot.get_pose(physics)
+        clearance = self._clearance(physics, pose)
+        overlapping = clearance < 0.0
+        if overlapping and not self._overlapping and not self._contact_pairs:
+            # The body overlaps an obstacle's footprint with no contact in MuJoCo's list: its
+            # collision pipeline can miss a shallow corner contact of the shell cylinder with a
+            # box (seen with mujoco 4.0.1: mj_geomDistance -3.1 mm, mj_collision nothing). It
+            # counts as a contact event all the same.
+            self._new_contacts += 1
+            self.contact_events += 1
+        self._overlapping = overlapping
         self.records.append(
             StepRecord(
                 time_s=float(physics.data.time),
@@ -427,7 +438,7 @@ class NavigationTask(composer.Task):
                 wheel_command_mps=np.asarray(self._command, dtype=float),
                 wheel_speed_mps=np.asarray(speeds) * self._robot.wheel_radius_m,
                 slip=np.asarray(self._robot.wheel_slip(physics), dtype=float),
-                clearance_m=self._clearance(physics, pose),
+                clearance_m=clearance,
                 contacts=self.contact_events,
             )
         )
