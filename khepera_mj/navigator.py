@@ -279,7 +279,10 @@ class DecisionParams:
 
 
 UNSTICK_TURN_RADPS = 1.0
-REPLAN_CELL_M = 0.02  # remembered points join the replanning map as circles on this grid
+SEEN_CELL_M = 0.02  # every unexpected point seen is kept on this grid...
+REPLAN_CELL_M = 0.04  # ...and those within REPLAN_REACH_M join the replanning map as circles
+REPLAN_REACH_M = 1.0  # on this grid (radius: half its diagonal); the planner's exact-optimum
+REPLAN_MAX_CELLS = 120  # step grows fast with the obstacle count, so at most this many, nearest
 LOOP_TRACE_STEP_M = 0.05  # spacing of the avoidance trace the loop test looks back on
 LOOP_LENGTH_M = 1.0  # a return to the trace counts as a loop only after this much driving
 FREE_START_REACH_M = 0.3  # how far from a stalled robot the replanned route may start
@@ -548,7 +551,7 @@ class Navigator:
         self._anchor_xy = np.full(2, np.inf)  # where the robot was when it last moved on
         self._anchor_s = 0.0
         self._pending: ReferenceTrajectory | None = None  # a new route after its lead-in
-        # Every unexpected point seen this episode, on the REPLAN_CELL_M grid (for replanning).
+        # Every unexpected point seen this episode, on the SEEN_CELL_M grid (for replanning).
         self._seen_cells: set[tuple[int, int]] = set()
         # The current avoidance's trace: points LOOP_TRACE_STEP_M apart, and the distance
         # driven (m) when each was laid down.
@@ -760,7 +763,7 @@ class Navigator:
         self._sweep.forget(time_s)
         self._remember(seen, time_s, xy)
         if len(seen):
-            self._seen_cells.update(map(tuple, np.round(seen / REPLAN_CELL_M).astype(int)))
+            self._seen_cells.update(map(tuple, np.round(seen / SEEN_CELL_M).astype(int)))
         memory = self._memory
         if len(self._sweep):
             # What lies on the sweep is the moving obstacle's business: the yield's.
@@ -1029,10 +1032,12 @@ class Navigator:
 
     def _replan(self, xy: np.ndarray) -> bool:
         """A new route from the robot to the goal, planned as off-line (same planner settings)
-        on the known map with every unexpected point seen so far in the episode added as a
-        small circle (on the ``REPLAN_CELL_M`` grid; the short-term memory has forgotten most
+        on the known map with the unexpected points seen so far in the episode within
+        ``REPLAN_REACH_M`` of the robot added as small circles (on the ``REPLAN_CELL_M`` grid,
+        at most ``REPLAN_MAX_CELLS``, nearest first; the short-term memory has forgotten most
         of them, and an obstacle hiding between the IR rays may not be seen again in time),
-        except those on a moving obstacle's sweep.
+        except those on a moving obstacle's sweep. Obstacles farther on are left to the
+        avoider, as on the off-line route.
 
         The planner starts where the robot's centre is clear of the inflated obstacles: at
         the robot, or at the nearest point reached by a straight segment that comes no nearer
@@ -1045,10 +1050,14 @@ class Navigator:
             Whether a route was found (else ``failed_replans`` counts it and nothing changes).
         """
         params = self.planner_params
-        cells = np.array(sorted(self._seen_cells), dtype=float).reshape(-1, 2) * REPLAN_CELL_M
-        if len(self._sweep) and len(cells):
-            cells = cells[self._sweep.distance(cells) > self.params.sweep_member_m]
-        extra = tuple(Circle(float(x), float(y), REPLAN_CELL_M, "seen") for x, y in cells)
+        seen = np.array(sorted(self._seen_cells), dtype=float).reshape(-1, 2) * SEEN_CELL_M
+        if len(self._sweep) and len(seen):
+            seen = seen[self._sweep.distance(seen) > self.params.sweep_member_m]
+        seen = seen[np.hypot(*(seen - xy).T) <= REPLAN_REACH_M]
+        cells = np.unique(np.round(seen / REPLAN_CELL_M), axis=0) * REPLAN_CELL_M
+        cells = cells[np.argsort(np.hypot(*(cells - xy).T), kind="stable")[:REPLAN_MAX_CELLS]]
+        radius = REPLAN_CELL_M / math.sqrt(2.0)
+        extra = tuple(Circle(float(x), float(y), radius, "seen") for x, y in cells)
         world = WorldMap(
             self.known_map.width_m, self.known_map.height_m, self.known_map.obstacles + extra
         )
@@ -1352,8 +1361,8 @@ def _free_start(world: WorldMap, xy: np.ndarray, margin_m: float) -> np.ndarray 
     """``xy`` if it is ``margin_m`` clear in ``world``, else the nearest such point (rings 1 cm
     apart out to ``FREE_START_REACH_M``, 10 deg steps; on a ring, the clearest) whose straight
     segment from ``xy`` comes no nearer to anything than ``xy`` is, less ``FREE_START_SLACK_M``
-    (the points seen stand in the map as 2 cm circles on a 2 cm grid: their surfaces are
-    jagged by about that much); ``None`` if there is none."""
+    (the points seen stand in the map as circles on the ``REPLAN_CELL_M`` grid: their
+    surfaces are jagged by about that much); ``None`` if there is none."""
     here = float(world.clearance(xy[None])[0])
     if here >= margin_m:
         return xy.copy()

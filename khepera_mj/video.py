@@ -2,8 +2,9 @@
 
 Frames come from :class:`mujoco.Renderer` (EGL; Mesa on a CPU-only machine) and go straight to
 the encoder (imageio-ffmpeg's ffmpeg through mediapy), so a long episode never holds its frames
-in memory. Overlays on the top-down view: the planned path (red), the driven trace (green while
-tracking, blue while avoiding), the navigator's mode and the episode time.
+in memory. Overlays on the top-down view: the planned path (red; routes planned anew after a
+stall in orange), the driven trace (green while tracking, blue while avoiding), the navigator's
+mode and the episode time.
 """
 
 from __future__ import annotations
@@ -88,6 +89,7 @@ class EpisodeVideo:
         cv2.polylines(self._canvas, [path_px], False, (220, 40, 40), 1, cv2.LINE_AA)
         self._mask = self._canvas.any(axis=2).astype(np.uint8)  # cv2.copyTo's mask type
         self._drawn = 0
+        self._routes_drawn = 0
 
     def _to_px(self, xy: np.ndarray) -> np.ndarray:
         """World (x, y) on the floor to pixel (u, v) of the top-down pinhole camera."""
@@ -113,6 +115,7 @@ class EpisodeVideo:
         self._renderer.update_scene(self._data, camera=self._camera, scene_option=self._options)
         frame = self._renderer.render()
         if self._overlays:
+            self._draw_new_routes()
             self._draw_new_trace()
             cv2.copyTo(self._canvas, self._mask, frame)  # in place; 50x np.copyto(where=)
             text = f"t = {time_s:5.1f} s   {Mode(self._task_mode()).name.lower()}"
@@ -129,6 +132,17 @@ class EpisodeVideo:
                 )
         self._writer.add_image(frame)
         self.frames += 1
+
+    def _draw_new_routes(self) -> None:
+        """Draws the routes planned anew after a stall (orange) since the last frame."""
+        routes = self._task.replanned_routes
+        if len(routes) <= self._routes_drawn:
+            return
+        for route in routes[self._routes_drawn :]:
+            route_px = self._to_px(route.polyline(step_m=0.02))
+            cv2.polylines(self._canvas, [route_px], False, (245, 150, 30), 1, cv2.LINE_AA)
+        self._mask[:] = self._canvas.any(axis=2)
+        self._routes_drawn = len(routes)
 
     def _draw_new_trace(self) -> None:
         """Draws the trace segments added since the last frame onto the persistent canvas."""

@@ -108,7 +108,7 @@ def test_builtin_scenarios_reach_the_goal_without_contact(name, tracker, avoider
     failed = {}
     if not m["reached_goal"]:
         failed["goal"] = f"{m['final_goal_distance_m']:.2f} m from the goal"
-    if m["collisions"]:
+    if m["collisions"] or m["min_clearance_m"] < 0:
         failed["contact"] = f"{m['collisions']} contact events"
     # While tracking, the robot never enters the known obstacles' inflated regions (robot
     # radius + clearance), up to the tracker's error of a few millimetres.
@@ -133,6 +133,16 @@ def test_a_robot_stuck_at_a_moved_obstacle_replans_and_reaches_the_goal():
     result = evaluate("paper-s3", seed=4, overrides=jitter)
     m = result.metrics
     assert m["reached_goal"] and m["collisions"] == 0 and m["replans"] >= 1, m
+
+
+def test_an_overlap_counts_as_a_contact_even_when_mujoco_reports_none():
+    # Seed 2 of this moved-obstacle run brings the shell 3.3 mm into the crate's corner, where
+    # mujoco 4.0.1's collision pipeline reports no contact (mj_geomDistance does see it).
+    m = evaluate(
+        "paper-s3", tracker="kanayama", seed=2, overrides={"disturbances.obstacle_jitter": 0.15}
+    ).metrics
+    assert m["min_clearance_m"] < 0
+    assert m["collisions"] >= 1
 
 
 def test_sliding_mode_tracks_better_than_fuzzy_on_the_tracking_scenario():

@@ -11,6 +11,7 @@ from controllers.kinematics import unicycle_from_wheel_speeds, wheel_speeds_from
 from controllers.types import WheelSpeeds
 from khepera_mj.navigator import (
     FREE_START_REACH_M,
+    REPLAN_CELL_M,
     DecisionParams,
     MotionEstimate,
     Navigator,
@@ -343,8 +344,8 @@ def test_a_stall_replans_from_the_robot_around_what_it_remembers():
     assert nav.replans == 0 and nav.trajectory is planned  # not yet
     t = stand(nav, pose, ranges, 0.2, t0=t)
     assert nav.replans == 1 and nav.failed_replans == 0 and nav.mode.name == "TRACKING"
-    # Inside the point's inflated cell (0.07 + 0.05 from its 2 cm circle), the robot first
-    # backs away along a straight lead-in that comes no nearer to it...
+    # Inside the point's inflated cell (0.07 + 0.05 from its circle), the robot first backs
+    # away along a straight lead-in that comes no nearer to it...
     lead_in = nav.trajectory.polyline(0.01)
     np.testing.assert_allclose(lead_in[0], pose[:2], atol=1e-9)
     assert 0.0 < np.hypot(*(lead_in[-1] - pose[:2])) <= FREE_START_REACH_M + 1e-9
@@ -355,7 +356,8 @@ def test_a_stall_replans_from_the_robot_around_what_it_remembers():
     path = route.polyline(0.01)
     np.testing.assert_allclose(path[0], lead_in[-1], atol=1e-9)
     np.testing.assert_allclose(path[-1], [2.7, 1.0], atol=1e-9)
-    assert distance_to_polyline(point, path).min() >= 0.07 + 0.05 + 0.02 - 2e-3
+    cell = REPLAN_CELL_M / math.sqrt(2.0)  # the circle's radius; its centre within 2 cm
+    assert distance_to_polyline(point, path).min() >= 0.07 + 0.05 + cell - 0.02 - 2e-3
     # Once the lead-in's reference has run out, the route takes over.
     nav.reference_time_s = nav.trajectory.duration_s
     nav.step(np.array([*lead_in[-1], math.pi]), no_echo(), t, 0.02)

@@ -7,6 +7,7 @@ import pytest
 
 from khepera_mj.evaluation import load
 from khepera_mj.video import EpisodeVideo
+from planners.trajectory import ReferenceTrajectory
 
 pytestmark = pytest.mark.sim
 
@@ -55,3 +56,22 @@ def test_close_keeps_the_finished_file_or_removes_the_partial(tmp_path, keep):
         assert path == tmp_path / "v.mp4" and path.stat().st_size > 0
     else:
         assert path is None and not (tmp_path / "v.mp4").exists()
+
+
+def test_a_replanned_route_joins_the_overlay(video):
+    env, video, frames = video
+    env.step(np.zeros(2))
+    video.maybe_capture(float(env.physics.data.time))
+    before = video._mask.astype(bool).copy()
+    # A route the navigator planned anew (here: the planned one, shifted 0.5 m up).
+    task = env.task
+    shifted = task.trajectory.polyline(0.05) + np.array([0.0, 0.5])
+    task.replanned_routes.append(ReferenceTrajectory.from_control_points(shifted, 0.15))
+    env.step(np.zeros(2))
+    video.maybe_capture(float(env.physics.data.time) + 0.1)
+    after = video._mask.astype(bool)
+    new = after & ~before
+    assert new.sum() > 300
+    orange = video._canvas[new]
+    assert (orange[:, 0] > orange[:, 2]).mean() > 0.9  # drawn in orange (RGB), not red or trace
+    np.testing.assert_array_equal(frames[-1][after], video._canvas[after])
