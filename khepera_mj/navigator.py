@@ -31,8 +31,8 @@ inflated region, and beyond which the path is clear; the robot turns in place to
 Beyond the paper, a watchdog: when the robot stays put for ``stall_s`` (tracking and avoidance
 can drive each other into a dead end next to an obstacle, the shield stopping every forward
 move) or goes round an obstacle back onto its own track (a contour that never meets the path
-again), the navigator plans a new route from where the robot is, with the same
-planner, around the known map and the unexpected points it remembers.
+again), the navigator plans a new route from where the robot is, with the same planner,
+around the known map and the unexpected points seen near the robot during the episode.
 """
 
 from __future__ import annotations
@@ -198,10 +198,11 @@ class DecisionParams:
             stays still was an artefact, e.g. of odometry drift, and is avoided instead).
         replan_on_stall: When the robot has stayed within ``stall_radius_m`` of one spot for
             ``stall_s`` (not while yielding), or has gone round an obstacle back onto its own
-            track while avoiding it, plan a new route from where it is to the goal around the known
-            map and the remembered unexpected points (needs the navigator's
-            ``planner_params``): the way out of a dead end that tracking and avoidance drive
-            each other into next to an obstacle, and of a contour followed for ever.
+            track while avoiding it, plan a new route from where it is to the goal around the
+            known map and the unexpected points seen near it (see :meth:`Navigator._replan`;
+            needs the navigator's ``planner_params``): the way out of a dead end that
+            tracking and avoidance drive each other into next to an obstacle, and of a contour
+            followed for ever.
         stall_s: See ``replan_on_stall``.
         stall_radius_m: See ``replan_on_stall``.
     """

@@ -74,4 +74,5 @@ def test_a_replanned_route_joins_the_overlay(video):
     assert new.sum() > 300
     orange = video._canvas[new]
     assert (orange[:, 0] > orange[:, 2]).mean() > 0.9  # drawn in orange (RGB), not red or trace
+    after[:30] = False  # the time and mode are written over the top rows
     np.testing.assert_array_equal(frames[-1][after], video._canvas[after])
