@@ -27,7 +27,7 @@ from planners.world import Box, WorldMap, distance_to_polyline
 WORLD = WorldMap(3.0, 2.0, (Box(1.4, 0.0, 1.6, 0.6),))
 
 
-def straight_navigator(**params) -> Navigator:
+def straight_navigator(planner_params=None, rng=None, **params) -> Navigator:
     line = np.linspace((0.3, 1.0), (2.7, 1.0), 6)
     trajectory = ReferenceTrajectory.from_control_points(line, speed_mps=0.15)
 
@@ -44,6 +44,8 @@ def straight_navigator(**params) -> Navigator:
         avoider,
         goal_xy_m=(2.7, 1.0),
         params=DecisionParams(**params),
+        planner_params=planner_params,
+        rng=rng,
     )
 
 
@@ -317,11 +319,9 @@ def test_when_the_reference_runs_out_the_robot_heads_for_the_goal_only_in_the_cl
     assert nav.trajectory.length_m == pytest.approx(np.hypot(0.4, 0.1), rel=1e-3)
 
 
-def stalled_navigator(**params) -> Navigator:
-    """The straight navigator with replanning on, and a tracker that cannot move the robot."""
-    nav = straight_navigator(**params)
-    nav.planner_params = PlannerParams(node_count=9)
-    return nav
+def stalled_navigator(rng=None, **params) -> Navigator:
+    """The straight navigator with a planner to replan with (the robot is held in place)."""
+    return straight_navigator(planner_params=PlannerParams(node_count=9), rng=rng, **params)
 
 
 def stand(nav: Navigator, pose, ranges, seconds: float, t0: float = 0.0) -> float:
@@ -362,6 +362,17 @@ def test_a_stall_replans_from_the_robot_around_what_it_remembers():
     nav.reference_time_s = nav.trajectory.duration_s
     nav.step(np.array([*lead_in[-1], math.pi]), no_echo(), t, 0.02)
     assert nav.trajectory is route and nav.goal_approaches == 0
+
+
+def test_the_same_stall_gives_the_same_route():
+    routes = []
+    for _ in range(2):
+        nav = stalled_navigator(rng=np.random.default_rng(7))
+        ranges = no_echo()
+        ranges[0] = 0.05
+        stand(nav, (0.85, 1.0, 0.0), ranges, DecisionParams().stall_s + 0.1)
+        routes.append(nav.planned_route.polyline(0.01))
+    np.testing.assert_array_equal(routes[0], routes[1])
 
 
 def test_no_replan_while_the_robot_moves_or_when_switched_off():
