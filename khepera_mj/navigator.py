@@ -1042,10 +1042,10 @@ class Navigator:
 
         The planner starts where the robot's centre is clear of the inflated obstacles: at
         the robot, or at the nearest point reached by a straight segment that comes no nearer
-        to anything than the robot already is (a stalled robot is usually inside an inflated
-        region). The robot turns in place to face that segment, tracks it, turns to face the
-        route and tracks the route, each from rest. The new route is the plan from then on
-        (:attr:`planned_route`).
+        to anything than the robot already is, within 1 cm (a stalled robot is usually inside
+        an inflated region; see :func:`_free_start`). The robot turns in place to face that
+        segment, tracks it, turns to face the route and tracks the route, each from rest. The
+        new route is the plan from then on (:attr:`planned_route`).
 
         Returns:
             Whether a route was found (else ``failed_replans`` counts it and nothing changes).
