@@ -208,7 +208,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     print(
         f"{m['scenario']} ({m['tracker']} + {m['avoider']}): {status}; "
         f"collisions {m['collisions']}, tracking RMSE {1000 * m['tracking_rmse_m']:.1f} mm, "
-        f"avoidance {m['avoidance_time_s']:.1f} s, wall time {m['wall_time_s']:.1f} s"
+        f"avoidance {m['avoidance_time_s']:.1f} s, replans {m['replans']}, "
+        f"wall time {m['wall_time_s']:.1f} s"
     )
     if args.metrics:
         _write_json(args.metrics, _clean(m))

@@ -232,12 +232,14 @@ def test_cli_run_writes_metrics_figure_and_video(tmp_path, small_path):
         "cross_track_rmse_m",
         "avoidance_time_s",
         "mode_switches",
+        "replans",
         "wheel_speed_variation",
         "max_slip_ratio",
         "sim_steps",
         "wall_time_s",
     ):
         assert key in data, key
+    assert f"replans {data['replans']}" in proc.stdout
     assert figure.stat().st_size > 10_000
     import imageio_ffmpeg
 
