@@ -19,6 +19,7 @@ from matplotlib import patches
 
 from khepera_mj.navigator import Mode
 from khepera_mj.scenario import Scenario
+from planners.trajectory import ReferenceTrajectory
 from planners.world import Box, Circle
 
 KNOWN_COLOUR = "#8c5ac0"
@@ -120,7 +121,7 @@ def plot_episode(
     series: dict[str, np.ndarray],
     path: str | Path,
     title: str = "",
-    replanned=(),
+    replanned: Sequence[ReferenceTrajectory] = (),
 ) -> Path:
     """Trajectory, tracking errors and wheel speeds of one episode, written to a PNG.
 

@@ -763,7 +763,7 @@ class Navigator:
                 self._carve(pose, ranges_m)
         self._sweep.forget(time_s)
         self._remember(seen, time_s, xy)
-        if len(seen):
+        if len(seen) and self._can_replan:
             self._seen_cells.update(map(tuple, np.round(seen / SEEN_CELL_M).astype(int)))
         memory = self._memory
         if len(self._sweep):
@@ -828,7 +828,8 @@ class Navigator:
             and np.hypot(*(xy - self.goal_xy_m)) >= self.goal_tolerance_m
         ):
             if self._pending is not None:  # the lead-in of a new route is done
-                self._follow(self._pending)
+                route, self._pending = self._pending, None
+                self._follow(route)
             else:
                 self._approach_goal(xy)
         if self.trajectory is sampled_from and self.reference_time_s == sampled_at:
@@ -982,13 +983,7 @@ class Navigator:
         planned = self._planned_trajectory
         clear, _ = self._segments_out_of_inflation(xy, self.goal_xy_m[None])
         if clear[0]:
-            line = np.linspace(xy, self.goal_xy_m, 4)
-            self.trajectory = ReferenceTrajectory.from_control_points(
-                line,
-                speed_mps=planned.speed_mps,
-                max_accel_mps2=planned.max_accel_mps2,
-                max_yaw_rate_radps=planned.max_yaw_rate_radps,
-            )
+            self.trajectory = _reference_like(planned, np.linspace(xy, self.goal_xy_m, 4))
             self.reference_time_s = 0.0
         else:
             self.trajectory = planned
@@ -1003,6 +998,10 @@ class Navigator:
     # ------------------------------------------------------------------------------------------
     # Replanning after a stall.
 
+    @property
+    def _can_replan(self) -> bool:
+        return self.params.replan_on_stall and self.planner_params is not None
+
     def _stalled(self, xy: np.ndarray, time_s: float) -> bool:
         """Whether the robot has stayed within ``stall_radius_m`` of one spot for ``stall_s``
         (a hold for a moving obstacle does not count), or, in one avoidance, has come back
@@ -1010,7 +1009,7 @@ class Navigator:
         goes round the obstacle: Bug1's test for a goal it cannot reach this way). The watch
         then starts again."""
         p = self.params
-        if not p.replan_on_stall or self.planner_params is None:
+        if not self._can_replan:
             return False
         if self.mode == Mode.AVOIDING and self._yield != "hold" and len(self._trace):
             step = float(np.hypot(*(xy - self._trace[-1])))
@@ -1071,22 +1070,14 @@ class Navigator:
             self.failed_replans += 1
             return False
         old = self._planned_trajectory
-
-        def reference(points: np.ndarray) -> ReferenceTrajectory:
-            return ReferenceTrajectory.from_control_points(
-                points,
-                speed_mps=old.speed_mps,
-                max_accel_mps2=old.max_accel_mps2,
-                max_yaw_rate_radps=old.max_yaw_rate_radps,
-            )
-
-        self._planned_trajectory = reference(route.control_points)
+        self._planned_trajectory = _reference_like(old, route.control_points)
         if np.array_equal(start, xy):
+            self._pending = None
             self._follow(self._planned_trajectory)
         else:
             # Out of the inflated region first, straight; then the route, each after a turn in
             # place (one spline through both would have a cusp where the route turns back).
-            self._follow(reference(np.linspace(xy, start, 4)))
+            self._follow(_reference_like(old, np.linspace(xy, start, 4)))
             self._pending = self._planned_trajectory
         self.replans += 1
         self._yield = None
@@ -1097,7 +1088,6 @@ class Navigator:
     def _follow(self, trajectory: ReferenceTrajectory) -> None:
         """Tracking ``trajectory`` from its start, at rest, after a turn in place to face it."""
         self.trajectory = trajectory
-        self._pending = None
         self._set_path()
         self.reference_time_s = 0.0
         self._aligning = "connector"
@@ -1299,16 +1289,8 @@ class Navigator:
         if old.length_m - last > 0.2 * CONNECTOR_STEP_M:
             rest = np.append(rest, old.length_m)
         points = np.vstack((lead_in, old.positions_at_arclength(rest)))
-        self.trajectory = ReferenceTrajectory.from_control_points(
-            points,
-            speed_mps=old.speed_mps,
-            max_accel_mps2=old.max_accel_mps2,
-            max_yaw_rate_radps=old.max_yaw_rate_radps,
-        )
-        self._set_path()
-        self.reference_time_s = 0.0
+        self._follow(_reference_like(old, points))
         self.rejoins += 1
-        self._aligning = "connector"
 
     def _view(
         self,
@@ -1381,6 +1363,17 @@ def _free_start(world: WorldMap, xy: np.ndarray, margin_m: float) -> np.ndarray 
             candidates = ends[ok][fine]
             return candidates[int(np.argmax(world.clearance(candidates)))]
     return None
+
+
+def _reference_like(template: ReferenceTrajectory, points: np.ndarray) -> ReferenceTrajectory:
+    """A reference through ``points`` with ``template``'s speed, acceleration and yaw-rate
+    limits (connectors, lead-ins and new routes move like the planned one)."""
+    return ReferenceTrajectory.from_control_points(
+        points,
+        speed_mps=template.speed_mps,
+        max_accel_mps2=template.max_accel_mps2,
+        max_yaw_rate_radps=template.max_yaw_rate_radps,
+    )
 
 
 def _pairwise(a: np.ndarray, b: np.ndarray) -> np.ndarray:
