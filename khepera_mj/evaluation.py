@@ -23,6 +23,7 @@ import numpy as np
 from dm_control import composer
 from dm_control.rl.control import PhysicsError
 
+from khepera_mj.environment import NavigationEnvironment
 from khepera_mj.errors import UserInputError
 from khepera_mj.navigation import Mode, mode_family
 from khepera_mj.scenario import Scenario, apply_overrides, load_scenario
@@ -67,7 +68,7 @@ def load(
     autopilot: bool = True,
     overrides: Mapping[str, Any] | None = None,
     **task_kwargs: Any,
-) -> composer.Environment:
+) -> NavigationEnvironment:
     """A dm_env environment for a scenario.
 
     Args:
@@ -92,7 +93,7 @@ def load(
     task = NavigationTask(
         resolved, tracker=tracker, avoider=avoider, autopilot=autopilot, **task_kwargs
     )
-    return composer.Environment(
+    return NavigationEnvironment(
         task,
         time_limit=resolved.physics.time_limit_s,
         random_state=seed,

@@ -112,6 +112,11 @@ class ShuttleObstacle(composer.Entity):
         ValueError: naming the construction argument that is not valid.
     """
 
+    #: Its substep hook writes the mocap position and reads no sensor, so the environment
+    #: may skip computing sensors on the substeps nothing else reads
+    #: (see :mod:`khepera_mj.environment`).
+    substep_hooks_read_sensors = False
+
     def _build(
         self,
         shape: Box | Circle,

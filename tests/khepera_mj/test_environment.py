@@ -1,0 +1,125 @@
+"""The tight substep loop: the same states, readings and observations as composer's own step."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from dm_control import composer
+from dm_control.composer.observation import observable
+
+from khepera_mj.environment import NavigationEnvironment
+from khepera_mj.evaluation import load
+from khepera_mj.scenario import load_scenario
+from khepera_mj.task import NavigationTask
+
+pytestmark = pytest.mark.sim
+
+STEPS = 40
+
+
+def _run(env, steps: int = STEPS):
+    """Per control step: qpos, qvel, sensordata, and the flattened observation."""
+    timestep = env.reset()
+    out = []
+    for _ in range(steps):
+        timestep = env.step(np.zeros(2))
+        data = env.physics.data
+        obs = np.concatenate([np.ravel(v).astype(float) for v in timestep.observation.values()])
+        out.append((data.qpos.copy(), data.qvel.copy(), data.sensordata.copy(), obs))
+    return out
+
+
+@pytest.mark.parametrize("scenario", ["tiny", "paper-s4"])
+def test_the_tight_loop_gives_composers_states_readings_and_observations(scenario, small_path):
+    path = small_path.with_name("tiny.toml") if scenario == "tiny" else scenario
+    fast = load(path, seed=3)
+    assert isinstance(fast, NavigationEnvironment)
+    assert fast.substep_plan().first_sensed == fast.task.physics_steps_per_control_step - 1
+    plain = composer.Environment(
+        NavigationTask(load_scenario(path)), random_state=3, strip_singleton_obs_buffer_dim=True
+    )
+    flags = fast.physics.model.opt.disableflags
+    for got, want in zip(_run(fast), _run(plain), strict=True):
+        for a, b in zip(got, want, strict=True):
+            np.testing.assert_array_equal(a, b)
+    assert fast.physics.model.opt.disableflags == flags  # the sensors are back on
+
+
+def test_sensors_are_computed_wherever_something_reads_between_substeps(small_path):
+    env = load(small_path.with_name("tiny.toml"))
+    env.reset()
+    n = env.task.physics_steps_per_control_step
+    assert env.substep_plan().first_sensed == n - 1
+    # An observable keeping the last 3 substeps makes those substeps' sensors needed...
+    encoder = env.task.robot.observables.wheel_angles
+    encoder.enabled, encoder.buffer_size = True, 3
+    env.reset()
+    assert env.substep_plan().first_sensed == n - 3
+    # ...one sampled every other substep, or a hook between substeps, all of them.
+    encoder.buffer_size, encoder.update_interval = 1, 2
+    env.reset()
+    assert env.substep_plan().first_sensed == 0
+    encoder.enabled = False
+    env.reset()
+    assert env.substep_plan().first_sensed == n - 1
+    seen = []
+    env.add_extra_hook("after_substep", lambda physics, random_state: seen.append(1))
+    env.reset()
+    plan = env.substep_plan()
+    assert plan.first_sensed == 0 and plan.after_substep
+    env.step(np.zeros(2))
+    assert len(seen) == n
+
+
+class _Reader(composer.Entity):
+    """An entity whose before_substep hook reads the robot's sensors (it does not say it
+    does not)."""
+
+    def _build(self):
+        from dm_control import mjcf
+
+        self._mjcf_root = mjcf.RootElement(model="reader")
+        self.readings = []
+
+    @property
+    def mjcf_model(self):
+        return self._mjcf_root
+
+    def before_substep(self, physics, random_state):
+        self.readings.append(physics.data.sensordata.copy())
+
+
+def test_an_entity_hook_that_may_read_sensors_keeps_them_computed(small_path):
+    task = NavigationTask(load_scenario(small_path.with_name("tiny.toml")))
+    reader = _Reader()
+    task.root_entity.attach(reader)
+    env = NavigationEnvironment(task, strip_singleton_obs_buffer_dim=True)
+    env.reset()
+    assert env.substep_plan().first_sensed == 0
+    env.step(np.zeros(2))
+    env.step(np.zeros(2))
+    # Every substep's reading is its own state's: no two substeps of a moving robot agree.
+    assert not np.array_equal(reader.readings[-1], reader.readings[-2])
+
+
+def _task_with_history(path) -> NavigationTask:
+    """The tiny scenario's task with one more observable: the last 4 substeps' sensordata."""
+    task = NavigationTask(load_scenario(path))
+    history = observable.Generic(lambda physics: physics.data.sensordata.copy(), buffer_size=4)
+    history.enabled = True
+    task.task_observables["sensordata_history"] = history
+    return task
+
+
+def test_an_observable_of_several_substeps_reads_each_of_them(small_path):
+    path = small_path.with_name("tiny.toml")
+    env = NavigationEnvironment(_task_with_history(path), strip_singleton_obs_buffer_dim=True)
+    plain = composer.Environment(_task_with_history(path), strip_singleton_obs_buffer_dim=True)
+    env.reset()
+    assert env.substep_plan().first_sensed == env.task.physics_steps_per_control_step - 4
+    env.reset(), plain.reset()
+    for _ in range(3):
+        got, want = env.step(np.zeros(2)), plain.step(np.zeros(2))
+    history = got.observation["sensordata_history"]
+    assert history.shape[0] == 4 and not np.array_equal(history[0], history[-1])
+    np.testing.assert_array_equal(history, want.observation["sensordata_history"])
