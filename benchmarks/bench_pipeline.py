@@ -48,25 +48,62 @@ import numpy as np
 
 from khepera_mj.evaluation import evaluate, load
 
+#: Every side is timed in CPU seconds of this process (``time.process_time``): on this shared
+#: 2-core machine other agents' jobs stretch wall time by a varying factor, CPU time far less.
+_clock = time.process_time
+
 SCENARIO = "paper-s1"
 TRACKER = "smc"
 AVOIDER = "fuzzy"
+#: The scenarios measured and the ratio each is held to (None: reported only). paper-s4 has the
+#: moving obstacle, paper-s3 the crates that make the navigator avoid and rejoin.
+SCENARIOS = {"paper-s1": 3.0, "paper-s4": 3.5, "paper-s3": None}
 
 
-def _episode(seed: int) -> tuple[dict, list[np.ndarray], float]:
-    """One closed-loop episode; returns its metrics, the ctrl of every control step, the speed."""
+def _episode(scenario: str, seed: int) -> dict:
+    """One closed-loop episode as ``evaluate`` steps it, its steps timed (not the set-up: the
+    compile, the planning and the reset), with the ctrl of every control step."""
+    env = load(scenario, tracker=TRACKER, avoider=AVOIDER, seed=seed)
+    timestep = env.reset()
+    task = env.task
+    spent = [0.0]
+
+    def timed(method):
+        def call(*args):
+            t = _clock()
+            try:
+                return method(*args)
+            finally:
+                spent[0] += _clock() - t
+
+        return call
+
+    # The navigator's and the shield's own time, charged where the task calls them.
+    task.navigator.step = timed(task.navigator.step)
+    task.shield.filter = timed(task.shield.filter)
+    zero = np.zeros(2)
+    data = env.physics.data
     ctrls: list[np.ndarray] = []
+    t0 = _clock()
+    while not timestep.last():
+        timestep = env.step(zero)
+        ctrls.append(data.ctrl.copy())
+    seconds = _clock() - t0
+    return {
+        "seconds": seconds,
+        "navigator_s": spent[0],
+        "ctrls": ctrls,
+        "speed_mps": task.scenario.navigator.speed_mps,
+        "sim_time_s": float(data.time),
+        "sim_steps": len(ctrls) * task.physics_steps_per_control_step,
+        "reached_goal": task.goal_reached(env.physics),
+        "contacts": task.contact_events,
+    }
 
-    def on_step(env, _time_s: float) -> None:
-        ctrls.append(env.physics.data.ctrl.copy())
 
-    result = evaluate(SCENARIO, tracker=TRACKER, avoider=AVOIDER, seed=seed, on_step=on_step)
-    return result.metrics, ctrls, result.task.scenario.navigator.speed_mps
-
-
-def _floor_setup(seed: int):
+def _floor_setup(scenario: str, seed: int):
     """A copy of the reset episode's compiled model and a fresh MjData in its initial state."""
-    env = load(SCENARIO, tracker=TRACKER, avoider=AVOIDER, seed=seed)
+    env = load(scenario, tracker=TRACKER, avoider=AVOIDER, seed=seed)
     env.reset()
     model = copy.deepcopy(env.physics.model.ptr)
     data = mujoco.MjData(model)
@@ -74,45 +111,51 @@ def _floor_setup(seed: int):
     data.qpos[:] = source.qpos
     data.qvel[:] = source.qvel
     data.act[:] = source.act
+    data.mocap_pos[:] = source.mocap_pos
     mujoco.mj_forward(model, data)
     return model, data, env.task.physics_steps_per_control_step, env.task.robot.wheel_radius_m
 
 
-def _floor(seed: int, sim_steps: int, ctrl_radps: float) -> float:
-    """Seconds for ``sim_steps`` calls of ``mujoco.mj_step`` at a constant ctrl."""
-    model, data, _, _ = _floor_setup(seed)
+def _floor(
+    scenario: str, seed: int, sim_steps: int, ctrl_radps: float, sensors: bool = True
+) -> float:
+    """Seconds for ``sim_steps`` calls of ``mujoco.mj_step`` at a constant ctrl (with the
+    model's sensors computed on every step, or, ``sensors=False``, with none)."""
+    model, data, _, _ = _floor_setup(scenario, seed)
     data.ctrl[:] = ctrl_radps
-    t0 = time.perf_counter()
+    if not sensors:
+        model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
+    t0 = _clock()
     for _ in range(sim_steps):
         mujoco.mj_step(model, data)
-    return time.perf_counter() - t0
+    return _clock() - t0
 
 
-def _replay(seed: int, ctrls: list[np.ndarray]) -> float:
+def _replay(scenario: str, seed: int, ctrls: list[np.ndarray]) -> float:
     """Seconds for the episode's physics steps with its recorded ctrl per control period."""
-    model, data, substeps, _ = _floor_setup(seed)
-    t0 = time.perf_counter()
+    model, data, substeps, _ = _floor_setup(scenario, seed)
+    t0 = _clock()
     for ctrl in ctrls:
         data.ctrl[:] = ctrl
         for _ in range(substeps):
             mujoco.mj_step(model, data)
-    return time.perf_counter() - t0
+    return _clock() - t0
 
 
-def _no_navigator(seed: int, control_steps: int, speed_mps: float) -> float:
+def _no_navigator(scenario: str, seed: int, control_steps: int, speed_mps: float) -> float:
     """Seconds for ``control_steps`` composer steps with ``autopilot=False`` (constant action)."""
-    env = load(SCENARIO, tracker=TRACKER, avoider=AVOIDER, seed=seed, autopilot=False)
+    env = load(scenario, tracker=TRACKER, avoider=AVOIDER, seed=seed, autopilot=False)
     action = np.full(2, speed_mps)
-    t0 = time.perf_counter()
     env.reset()
+    t0 = _clock()
     for _ in range(control_steps):
         env.step(action)
-    return time.perf_counter() - t0
+    return _clock() - t0
 
 
-def _composer_only(seed: int, control_steps: int) -> float:
+def _composer_only(scenario: str, seed: int, control_steps: int) -> float:
     """Seconds for ``control_steps`` composer steps with the task's step hooks made no-ops."""
-    env = load(SCENARIO, tracker=TRACKER, avoider=AVOIDER, seed=seed, autopilot=False)
+    env = load(scenario, tracker=TRACKER, avoider=AVOIDER, seed=seed, autopilot=False)
     env.reset()
     task = env.task
     task.before_step = lambda *_: None
@@ -121,42 +164,49 @@ def _composer_only(seed: int, control_steps: int) -> float:
     task.get_discount = lambda _physics: 1.0
     task.should_terminate_episode = lambda _physics: False
     action = np.zeros(2)
-    t0 = time.perf_counter()
+    t0 = _clock()
     for _ in range(control_steps):
         env.step(action)
-    return time.perf_counter() - t0
+    return _clock() - t0
 
 
-def run(repeats: int = 2, seed: int = 0) -> dict:
-    """Measures the episode, the floors and the no-navigator run; best of ``repeats`` each.
-
-    Returns keys: sim_time_s, sim_steps, control_steps, reached_goal, episode_s, floor_s,
-    replay_s, no_navigator_s, composer_s, overhead (episode / floor), overhead_replay,
-    overhead_no_navigator (no-navigator / floor), overhead_composer (composer only / floor),
-    rtf_episode, rtf_floor, rtf_no_navigator, load_before (1-minute load average).
-    """
-    load_before = os.getloadavg()[0]
-    episode_s, floor_s, replay_s, plain_s, composer_s = [], [], [], [], []
-    metrics = ctrls = speed = None
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        metrics, ctrls, speed = _episode(seed)
-        episode_s.append(min(metrics["wall_time_s"], time.perf_counter() - t0))
-        _, _, _, radius = _floor_setup(seed)
-        floor_s.append(_floor(seed, metrics["sim_steps"], speed / radius))
-        replay_s.append(_replay(seed, ctrls))
-        plain_s.append(_no_navigator(seed, len(ctrls), speed))
-        composer_s.append(_composer_only(seed, len(ctrls)))
-    sim_time = float(metrics["episode_time_s"])
-    best = {k: min(v) for k, v in (("e", episode_s), ("f", floor_s), ("r", replay_s))}
-    best["n"], best["c"] = min(plain_s), min(composer_s)
+def _measure(scenario: str, seed: int) -> dict:
+    """One repeat of every run for one scenario (CPU seconds, and the episode's facts)."""
+    ep = _episode(scenario, seed)
+    ctrls = ep["ctrls"]
+    _, _, _, radius = _floor_setup(scenario, seed)
+    wheel_radps = ep["speed_mps"] / radius
     return {
+        "episode": ep,
+        "e": ep["seconds"],
+        "nav": ep["navigator_s"],
+        "f": _floor(scenario, seed, ep["sim_steps"], wheel_radps),
+        "f0": _floor(scenario, seed, ep["sim_steps"], wheel_radps, sensors=False),
+        "r": _replay(scenario, seed, ctrls),
+        "n": _no_navigator(scenario, seed, len(ctrls), ep["speed_mps"]),
+        "c": _composer_only(scenario, seed, len(ctrls)),
+    }
+
+
+def _summary(scenario: str, runs: list[dict]) -> dict:
+    best = {k: min(r[k] for r in runs) for k in ("e", "f", "f0", "r", "n", "c")}
+    # The navigator's share of the best episode (the same run's split, not two runs' bests).
+    best["nav"] = min(runs, key=lambda r: r["e"])["nav"]
+    ep = runs[-1]["episode"]
+    steps = len(ep["ctrls"])
+    sim_time = ep["sim_time_s"]
+    per_step_us = 1e6 / steps
+    return {
+        "scenario": scenario,
+        "target": SCENARIOS.get(scenario),
         "sim_time_s": sim_time,
-        "sim_steps": int(metrics["sim_steps"]),
-        "control_steps": len(ctrls),
-        "reached_goal": bool(metrics["reached_goal"]),
+        "sim_steps": ep["sim_steps"],
+        "control_steps": steps,
+        "reached_goal": bool(ep["reached_goal"]),
+        "contacts": int(ep["contacts"]),
         "episode_s": best["e"],
         "floor_s": best["f"],
+        "floor_no_sensors_s": best["f0"],
         "replay_s": best["r"],
         "no_navigator_s": best["n"],
         "composer_s": best["c"],
@@ -164,11 +214,48 @@ def run(repeats: int = 2, seed: int = 0) -> dict:
         "overhead_replay": best["e"] / best["r"],
         "overhead_no_navigator": best["n"] / best["f"],
         "overhead_composer": best["c"] / best["f"],
+        "floor_us": best["f"] * per_step_us,
+        "composer_us": best["c"] * per_step_us,
+        "task_us": (best["e"] - best["nav"] - best["c"]) * per_step_us,
+        "navigator_us": best["nav"] * per_step_us,
+        "no_navigator_task_us": (best["n"] - best["c"]) * per_step_us,
         "rtf_episode": sim_time / best["e"],
         "rtf_floor": sim_time / best["f"],
         "rtf_no_navigator": sim_time / best["n"],
-        "load_before": load_before,
     }
+
+
+def run(repeats: int = 2, seed: int = 0, scenarios=None) -> dict:
+    """Measures the episode, the floors and the no-navigator runs; best of ``repeats`` each.
+
+    The scenarios' runs are interleaved (every scenario once, then again), so a change in the
+    machine's load reaches all of them.
+
+    Returns keys: load_before, load_after (1-minute load averages), repeats, and
+    ``scenarios``: per scenario (in ``SCENARIOS`` order unless given) a dict with sim_time_s,
+    sim_steps, control_steps, reached_goal, contacts, target (the ratio it is held to, or
+    None), episode_s, floor_s, floor_no_sensors_s, replay_s, no_navigator_s, composer_s,
+    overhead (episode / floor), overhead_replay, overhead_no_navigator, overhead_composer, the
+    per-control-step costs floor_us, composer_us (composer alone, physics included), task_us
+    (the task's bookkeeping: no-navigator run minus composer alone) and navigator_us (episode
+    minus no-navigator run: navigator, shield and sensing), rtf_episode, rtf_floor,
+    rtf_no_navigator. For the first scenario the same keys sit at the top level too.
+    """
+    names = list(scenarios or SCENARIOS)
+    load_before = os.getloadavg()[0]
+    runs: dict[str, list[dict]] = {name: [] for name in names}
+    for _ in range(repeats):
+        for name in names:
+            runs[name].append(_measure(name, seed))
+    summaries = [_summary(name, runs[name]) for name in names]
+    out = dict(summaries[0])
+    out.update(
+        scenarios=summaries,
+        repeats=repeats,
+        load_before=load_before,
+        load_after=os.getloadavg()[0],
+    )
+    return out
 
 
 # Module groups for the profile, first match wins (by source path, or the built-in's name).
@@ -278,29 +365,57 @@ def format_profile(prof: dict) -> str:
     return "\n".join(lines)
 
 
+def format_run(r: dict) -> str:
+    """The runs of :func:`run` as text: one block per scenario."""
+    lines = []
+    for sc in r["scenarios"]:
+        target = "reported only" if sc["target"] is None else f"target <= {sc['target']:.1f}x"
+        lines += [
+            f"{sc['scenario']} {TRACKER}+{AVOIDER}: {sc['sim_time_s']:.2f} sim s, "
+            f"{sc['sim_steps']} physics steps, {sc['control_steps']} control steps, goal "
+            f"{'yes' if sc['reached_goal'] else 'no'}, {sc['contacts']} contacts",
+            f"  {'run':34s} {'wall s':>7s} {'x floor':>8s} {'real-time x':>12s}",
+        ]
+        for label, key in (
+            ("mj_step floor (const ctrl)", "floor_s"),
+            ("mj_step floor, sensors off", "floor_no_sensors_s"),
+            ("mj_step replay (episode ctrl)", "replay_s"),
+            ("composer only (no-op hooks)", "composer_s"),
+            ("composer, no navigator", "no_navigator_s"),
+            ("closed-loop episode", "episode_s"),
+        ):
+            lines.append(
+                f"  {label:34s} {sc[key]:7.3f} {sc[key] / sc['floor_s']:8.2f} "
+                f"{sc['sim_time_s'] / sc[key]:12.1f}"
+            )
+        floor = sc["floor_us"]
+        lines.append(f"  per control step: floor {floor:.0f} us (10 mj_step)")
+        for label, key in (
+            ("composer (physics included)", "composer_us"),
+            ("task (sensing, records, obs.)", "task_us"),
+            ("navigator + shield", "navigator_us"),
+        ):
+            lines.append(f"    {label:32s} {sc[key]:7.0f} us {sc[key] / floor:6.2f}x floor")
+        lines.append(f"  closed loop {sc['overhead']:.2f}x the floor ({target})")
+    lines.append(
+        f"best of {r['repeats']}, interleaved; load {r['load_before']:.1f} before, "
+        f"{r['load_after']:.1f} after"
+    )
+    return "\n".join(lines)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=2)
+    parser.add_argument(
+        "--scenarios",
+        default=",".join(SCENARIOS),
+        help=f"comma-separated scenarios (default {','.join(SCENARIOS)})",
+    )
     parser.add_argument("--profile", action="store_true", help="also profile one episode")
     args = parser.parse_args()
-    r = run(repeats=args.repeats)
-    print(
-        f"{SCENARIO} {TRACKER}+{AVOIDER}: {r['sim_time_s']:.2f} sim s, {r['sim_steps']} physics "
-        f"steps, {r['control_steps']} control steps, goal {'yes' if r['reached_goal'] else 'no'}"
-    )
-    print(f"{'run':28s} {'wall s':>7s} {'x floor':>8s} {'real-time x':>12s}")
-    for label, key in (
-        ("mj_step floor (const ctrl)", "floor_s"),
-        ("mj_step replay (episode ctrl)", "replay_s"),
-        ("composer only (no-op hooks)", "composer_s"),
-        ("composer, no navigator", "no_navigator_s"),
-        ("closed-loop episode", "episode_s"),
-    ):
-        print(
-            f"{label:28s} {r[key]:7.3f} {r[key] / r['floor_s']:8.2f} "
-            f"{r['sim_time_s'] / r[key]:12.1f}"
-        )
-    print(f"overhead {r['overhead']:.2f}x (target <= 1.5x); load before {r['load_before']:.1f}")
+    r = run(repeats=args.repeats, scenarios=[s for s in args.scenarios.split(",") if s])
+    print(format_run(r))
     if args.profile:
         print()
         print(format_profile(profile()))

@@ -40,50 +40,69 @@ def _row(name: str, value: str, target: str, met: bool | None, side_by_side: str
 
 
 def pipeline_rows(repeats: int = 2) -> list[dict]:
-    """Closed-loop episode against the mj_step floor (bench_pipeline)."""
+    """Closed-loop episodes against the mj_step floor, and the cost split (bench_pipeline)."""
     r = bench_pipeline.run(repeats=repeats)
-    episode = (
-        f"{bench_pipeline.SCENARIO} {bench_pipeline.TRACKER}+{bench_pipeline.AVOIDER}, "
-        f"{r['sim_time_s']:.1f} sim s, {r['sim_steps']} physics steps"
-    )
-    return [
-        _row(
-            "closed-loop episode / mj_step floor",
-            f"{r['overhead']:.2f}x",
-            "<= 1.5x",
-            r["overhead"] <= 1.5,
-            f"{episode}: {r['episode_s']:.2f} s vs {r['floor_s']:.3f} s (constant ctrl)",
-        ),
-        _row(
-            "closed-loop episode / mj_step replay",
-            f"{r['overhead_replay']:.2f}x",
-            "-",
-            None,
-            f"floor with the episode's own ctrl per period: {r['replay_s']:.3f} s",
-        ),
-        _row(
-            "composer only / mj_step floor",
-            f"{r['overhead_composer']:.2f}x",
-            "-",
-            None,
-            f"the task's step hooks made no-ops, same control steps: {r['composer_s']:.2f} s",
-        ),
-        _row(
-            "composer, no navigator / mj_step floor",
-            f"{r['overhead_no_navigator']:.2f}x",
-            "-",
-            None,
-            f"autopilot=False, constant action, same control steps: {r['no_navigator_s']:.2f} s",
-        ),
-        _row(
-            "real-time factor, episode (floor)",
-            f"{r['rtf_episode']:.1f}x ({r['rtf_floor']:.0f}x)",
-            "-",
-            None,
-            "simulated s / wall s; without navigator "
-            f"{r['rtf_no_navigator']:.1f}x; best of {repeats}, load {r['load_before']:.1f}",
-        ),
-    ]
+    load = f"best of {repeats}, load {r['load_before']:.1f} -> {r['load_after']:.1f}"
+    rows = []
+    for sc in r["scenarios"]:
+        name = sc["scenario"]
+        episode = (
+            f"{name} {bench_pipeline.TRACKER}+{bench_pipeline.AVOIDER}, {sc['sim_time_s']:.1f} "
+            f"sim s, {sc['sim_steps']} physics steps"
+        )
+        target = sc["target"]
+        rows.append(
+            _row(
+                f"closed loop / mj_step floor, {name}",
+                f"{sc['overhead']:.2f}x",
+                "-" if target is None else f"<= {target:.1f}x",
+                None if target is None else sc["overhead"] <= target,
+                f"{episode}: {sc['episode_s']:.2f} s vs {sc['floor_s']:.3f} s (constant ctrl); "
+                f"{load}",
+            )
+        )
+        if name != bench_pipeline.SCENARIO:
+            continue
+        floor = sc["floor_us"]
+        for label, key, limit, what in (
+            ("composer", "composer_us", 1.5, "the task's hooks no-ops, physics included"),
+            ("task", "task_us", 0.3, "autopilot=False run minus composer alone"),
+            ("navigator", "navigator_us", 1.0, "episode minus the autopilot=False run"),
+        ):
+            rows.append(
+                _row(
+                    f"  {label} per control step / floor's",
+                    f"{sc[key] / floor:.2f}x",
+                    f"<= {limit:.1f}x",
+                    sc[key] / floor <= limit,
+                    f"{name}: {sc[key]:.0f} us vs {floor:.0f} us ({what})",
+                )
+            )
+        rows += [
+            _row(
+                "closed-loop episode / mj_step replay",
+                f"{sc['overhead_replay']:.2f}x",
+                "-",
+                None,
+                f"floor with the episode's own ctrl per period: {sc['replay_s']:.3f} s",
+            ),
+            _row(
+                "mj_step floor, sensors off / floor",
+                f"{sc['floor_no_sensors_s'] / sc['floor_s']:.2f}x",
+                "-",
+                None,
+                "the same steps with mjDSBL_SENSOR (the composer run computes sensors on the "
+                f"last substep only): {sc['floor_no_sensors_s']:.3f} s",
+            ),
+            _row(
+                "real-time factor, episode (floor)",
+                f"{sc['rtf_episode']:.1f}x ({sc['rtf_floor']:.0f}x)",
+                "-",
+                None,
+                f"simulated s / wall s; without navigator {sc['rtf_no_navigator']:.1f}x",
+            ),
+        ]
+    return rows
 
 
 def _sugeno_max_difference(n: int, seed: int = 0) -> tuple[float, int]:

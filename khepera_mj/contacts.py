@@ -60,18 +60,21 @@ class ContactCounter:
             ids = [physics.bind(g).element_id for g in self._robot_geoms]
             self._is_robot_geom = np.zeros(physics.model.ngeom, dtype=bool)
             self._is_robot_geom[ids] = True
-            self._floor_id = physics.bind(self._floor_geom).element_id
-        ncon = physics.data.ncon
+            self._robot_ids = frozenset(int(i) for i in ids)
+            self._floor_id = int(physics.bind(self._floor_geom).element_id)
+        data = physics.data.ptr
+        ncon = data.ncon
         if ncon == 0:
             self._pairs = set()
             return 0
-        contact = physics.data.ptr.contact
-        g1, g2 = contact.geom1[:ncon], contact.geom2[:ncon]
-        robot1 = self._is_robot_geom[g1]
-        robot2 = self._is_robot_geom[g2]
-        other = np.where(robot1, g2, g1)
-        mask = (robot1 ^ robot2) & (other != self._floor_id)
-        pairs = {(int(a), int(b)) for a, b in zip(g1[mask], g2[mask], strict=True)}
+        # A handful of contacts (the wheels and casters on the floor, mostly): plain ints.
+        contact = data.contact
+        robot, floor = self._robot_ids, self._floor_id
+        pairs = set()
+        for a, b in zip(contact.geom1[:ncon].tolist(), contact.geom2[:ncon].tolist(), strict=True):
+            in_a, in_b = a in robot, b in robot
+            if in_a != in_b and (b if in_a else a) != floor:
+                pairs.add((a, b))
         new = len(pairs - self._pairs)
         self._pairs = pairs
         self.events += new

@@ -26,8 +26,9 @@ from dm_control.rl.control import PhysicsError
 from khepera_mj.environment import NavigationEnvironment
 from khepera_mj.errors import UserInputError
 from khepera_mj.navigation import Mode, mode_family
+from khepera_mj.records import StepRecord, StepRecords
 from khepera_mj.scenario import Scenario, apply_overrides, load_scenario
-from khepera_mj.task import NavigationTask, StepRecord
+from khepera_mj.task import NavigationTask
 from planners import validation
 from planners.world import distance_to_polyline
 
@@ -182,10 +183,12 @@ def evaluate(
     return EpisodeResult(metrics=metrics, series=series, task=task)
 
 
-def records_to_series(records: list[StepRecord]) -> dict[str, np.ndarray]:
+def records_to_series(records: StepRecords | list[StepRecord]) -> dict[str, np.ndarray]:
     """Stacks the task's per-step records into arrays keyed by field name."""
     if not records:
         return {f.name: np.zeros(0) for f in dataclasses.fields(StepRecord)}
+    if isinstance(records, StepRecords):
+        return records.series()
     return {
         f.name: np.asarray([getattr(r, f.name) for r in records])
         for f in dataclasses.fields(StepRecord)

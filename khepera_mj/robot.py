@@ -94,6 +94,23 @@ def _check_positive(name: str, value: float) -> float:
     return validation.finite(name, value, minimum=0, exclusive_minimum=True)
 
 
+def _two_finite(action) -> tuple[float, float]:
+    """``action`` as two finite floats (m/s), or a one-line ValueError naming it."""
+    try:
+        if isinstance(action, tuple) and len(action) == 2:
+            left, right = float(action[0]), float(action[1])
+        else:
+            command = np.asarray(action, dtype=float)
+            if command.shape != (2,):
+                raise ValueError
+            left, right = float(command[0]), float(command[1])
+    except (TypeError, ValueError):
+        left = right = math.nan
+    if not (math.isfinite(left) and math.isfinite(right)):
+        raise ValueError(f"action: expected 2 finite wheel speeds (m/s), got {action!r}")
+    return left, right
+
+
 class KheperaIVObservables(composer.Observables):
     """Observables of :class:`KheperaIV` (all disabled until a task enables them)."""
 
@@ -207,7 +224,7 @@ class KheperaIV(composer.Robot):
             else _check_positive("calibrated_wheel_radius_m", calibrated_wheel_radius_m)
         )
         self.payload_kg = _check_range("payload_kg", payload_kg, 0.0, math.inf)
-        self._applied_mps = np.zeros(2)
+        self._applied_mps = (0.0, 0.0)
 
         self._mjcf_root = mjcf.from_path(str(robot_xml_path()))
         self._mjcf_root.model = name
@@ -404,12 +421,16 @@ class KheperaIV(composer.Robot):
         Raises:
             ValueError: If a speed is not finite.
         """
-        speeds = np.array([v_left_mps, v_right_mps], dtype=float)
-        if not np.all(np.isfinite(speeds)):
+        left, right = float(v_left_mps), float(v_right_mps)
+        if not (math.isfinite(left) and math.isfinite(right)):
+            speeds = np.array([left, right])
             raise ValueError(f"v_left_mps, v_right_mps: expected finite, got {speeds!r}")
-        limit = self.max_wheel_speed_radps
-        ctrl = np.clip(speeds / self.wheel_radius_m, -limit, limit)
-        physics.data.ptr.ctrl[self._handles(physics).actuator_ids] = ctrl
+        limit, radius = self.max_wheel_speed_radps, self.wheel_radius_m
+        ctrl = physics.data.ptr.ctrl
+        left_id, right_id = self._handles(physics).actuator_ids.tolist()
+        # Plain floats: the same IEEE divisions and clips as the array form.
+        ctrl[left_id] = min(max(left / radius, -limit), limit)
+        ctrl[right_id] = min(max(right / radius, -limit), limit)
 
     def apply_action(self, physics, action, random_state, *, period_s: float) -> None:
         """The robot's action path, once per control period: (V_L, V_R) m/s to the motors.
@@ -428,27 +449,30 @@ class KheperaIV(composer.Robot):
             ValueError: If the action is not two finite numbers or `period_s` is not > 0.
         """
         del random_state
-        command = np.asarray(action, dtype=float)
-        if command.shape != (2,) or not np.all(np.isfinite(command)):
-            raise ValueError(f"action: expected 2 finite wheel speeds (m/s), got {action!r}")
-        period_s = _check_positive("period_s", period_s)
+        left, right = _two_finite(action)
+        if type(period_s) is not float or not (0.0 < period_s < math.inf):
+            period_s = _check_positive("period_s", period_s)
         tau = self.actuator_lag_s
         alpha = 1.0 if tau <= 0 else period_s / (tau + period_s)
         # An update even without a lag, scaled to the true radius that set_wheel_speeds
-        # divides by: the arithmetic the golden runs were recorded with, to the last bit.
-        self._applied_mps = self._applied_mps + alpha * (command - self._applied_mps)
+        # divides by: the arithmetic the golden runs were recorded with, to the last bit
+        # (in plain floats: the same IEEE operations as the two-element arrays it was).
+        a_left, a_right = self._applied_mps
+        a_left = a_left + alpha * (left - a_left)
+        a_right = a_right + alpha * (right - a_right)
+        self._applied_mps = (a_left, a_right)
         scale = self.wheel_radius_m / self.calibrated_wheel_radius_m
-        self.set_wheel_speeds(physics, *(self._applied_mps * scale))
+        self.set_wheel_speeds(physics, a_left * scale, a_right * scale)
 
     @property
     def applied_wheel_speeds_mps(self) -> np.ndarray:
         """The wheel speeds (V_L, V_R, m/s) the lag let through at the last `apply_action`."""
-        return self._applied_mps.copy()
+        return np.array(self._applied_mps, dtype=float)
 
     def initialize_episode(self, physics, random_state) -> None:
         """Every episode starts with the lag at rest (composer calls this after a reset)."""
         del physics, random_state
-        self._applied_mps = np.zeros(2)
+        self._applied_mps = (0.0, 0.0)
 
     # -- Pose. ----------------------------------------------------------------------------------
 

@@ -49,6 +49,8 @@ from khepera_mj.navigation import (
     StepEvents,
 )
 from khepera_mj.plugins import AVOIDERS, TRACKERS, describe, exit_rule_of
+from khepera_mj.records import StepRecord as StepRecord  # re-exported: the record type
+from khepera_mj.records import StepRecords
 from khepera_mj.robot import WHEEL_RADIUS_M, KheperaIV
 from khepera_mj.safety import SafetyShield
 from khepera_mj.scenario import Scenario
@@ -111,23 +113,6 @@ def plan_reference(scenario: Scenario) -> tuple[Plan, ReferenceTrajectory]:
         max_yaw_rate_radps=REFERENCE_YAW_RATE_RADPS,
     )
     return result, trajectory
-
-
-@dataclasses.dataclass
-class StepRecord:
-    """One control period of an episode, as recorded by the task (SI units, world frame)."""
-
-    time_s: float
-    pose: np.ndarray
-    pose_estimate: np.ndarray
-    reference: np.ndarray  # x_r, y_r, a_r, v_r, w_r, s_r
-    error: np.ndarray  # x_e, y_e, a_e (eq. 6)
-    mode: int
-    wheel_command_mps: np.ndarray
-    wheel_speed_mps: np.ndarray
-    slip: np.ndarray
-    clearance_m: float
-    contacts: int
 
 
 class NavigationTask(composer.Task):
@@ -206,7 +191,7 @@ class NavigationTask(composer.Task):
             if u.moving is None
         ]
         self._obstacle_map = self._physical_map([shape for _, shape in self._static_unexpected])
-        self.records: list[StepRecord] = []
+        self.records = StepRecords()
         self.navigator: Navigator | None = None
         self._add_observables()
 
@@ -278,7 +263,7 @@ class NavigationTask(composer.Task):
         # dm_control reads every observable once when it builds the environment, before any
         # episode: until then the readings are noise-free (no draw from the episode's stream)
         # and the pose estimate is the true pose.
-        self._ranges = None
+        self._ranges = self._observed = None
         self._random_state = None
         self._odometry = None
 
@@ -314,17 +299,22 @@ class NavigationTask(composer.Task):
 
     def _observed_ranges(self, physics):
         """(ir_ranges_m, ir_hit, ultrasonic_ranges_m, ultrasonic_hit): a miss reads the
-        sensor's maximum range with its hit flag false, every range clipped to [0, max]."""
-        ranges = self._sensed_ranges(physics)
-        ir, us = ranges[:8], ranges[8:]
-        ir_max, us_max = self._robot.ir_max_range_m, self._robot.us_max_range_m
-        ir_hit, us_hit = np.isfinite(ir), np.isfinite(us)
-        return (
-            np.clip(np.where(ir_hit, ir, ir_max), 0.0, ir_max),
-            ir_hit,
-            np.clip(np.where(us_hit, us, us_max), 0.0, us_max),
-            us_hit,
-        )
+        sensor's maximum range with its hit flag false, every range clipped to [0, max].
+
+        Worked out once per period (four observables read it), like the reading itself.
+        """
+        if self._observed is None or self._ranges is None:
+            ranges = self._sensed_ranges(physics)
+            ir, us = ranges[:8], ranges[8:]
+            ir_max, us_max = self._robot.ir_max_range_m, self._robot.us_max_range_m
+            ir_hit, us_hit = np.isfinite(ir), np.isfinite(us)
+            self._observed = (
+                np.clip(np.where(ir_hit, ir, ir_max), 0.0, ir_max),
+                ir_hit,
+                np.clip(np.where(us_hit, us, us_max), 0.0, us_max),
+                us_hit,
+            )
+        return self._observed
 
     @property
     def task_observables(self):
@@ -378,7 +368,7 @@ class NavigationTask(composer.Task):
     def initialize_episode(self, physics, random_state: np.random.RandomState) -> None:
         x, y, heading = self.scenario.start_pose
         self._random_state = random_state
-        self._ranges = None
+        self._ranges = self._observed = None
         self._place_unexpected(physics, random_state)
         self._robot.set_pose(physics, x, y, heading)
         _, trajectory = self._planned()
@@ -424,7 +414,10 @@ class NavigationTask(composer.Task):
         self._progress_s_m = 0.0  # the robot's projection on the planned path (autopilot off)
         self._mode = Mode.TRACKING
         self._command = WheelSpeeds(0.0, 0.0)
-        self.records = []
+        # One row per control period; room for the whole time limit when it is finite.
+        limit = self.scenario.physics.time_limit_s
+        rows = int(limit / self.control_timestep) + 2 if math.isfinite(limit) else 256
+        self.records = StepRecords(min(rows, 1 << 20))
         self.left_arena_at_s: float | None = None  # when the robot's centre left the arena
         self.replanned_routes: list[ReferenceTrajectory] = []  # after each stall, in order
         # How often each of the navigator's events (see StepEvents) happened this episode.
@@ -443,9 +436,7 @@ class NavigationTask(composer.Task):
         return self._robot.get_pose(physics)
 
     def before_step(self, physics, action, random_state) -> None:
-        action = np.asarray(action, dtype=float)
-        if action.shape != (2,) or not np.all(np.isfinite(action)):
-            raise ValueError(f"action: expected 2 finite wheel speeds (m/s), got {action!r}")
+        left, right = _action_mps(action)
         pose = self._pose_estimate(physics)
         dt = self.control_timestep
         time_s = float(physics.data.time)
@@ -459,14 +450,14 @@ class NavigationTask(composer.Task):
                     self.event_counts[name] += happened
                 if decided.events.replanned:
                     self.replanned_routes.append(self.navigator.planned_route)
-            wheels = np.asarray(decided.wheels) + action
+            wheels = decided.wheels
+            left, right = float(wheels[0]) + left, float(wheels[1]) + right
             self._mode = decided.mode
             ref = decided.reference
             self._last_error = np.asarray(decided.error)
         else:
             ref = self.navigator.trajectory.sample(self._reference_time_s)
             self._reference_time_s += dt
-            wheels = action
             self._mode = Mode.TRACKING
             self._last_error = np.asarray(posture_error(pose, ref))
         self._last_reference = _posture(ref)
@@ -475,9 +466,7 @@ class NavigationTask(composer.Task):
         if followed is not self._followed:  # a new reference (connector, goal approach)
             self._followed, self._last_remaining_m = followed, remaining
         self._remaining_m = remaining
-        self._command = saturate_wheel_speeds(
-            WheelSpeeds(float(wheels[0]), float(wheels[1])), MAX_WHEEL_SPEED_MPS
-        )
+        self._command = saturate_wheel_speeds(WheelSpeeds(left, right), MAX_WHEEL_SPEED_MPS)
         self._robot.apply_action(physics, self._command, random_state, period_s=dt)
 
     def _sense(self, physics, random_state: np.random.RandomState) -> np.ndarray:
@@ -490,30 +479,30 @@ class NavigationTask(composer.Task):
         return np.concatenate((ir, us))
 
     def after_step(self, physics, random_state) -> None:
-        self._ranges = None  # the physics moved on: the next reading is a new one
+        # The physics moved on: the next reading is a new one.
+        self._ranges = self._observed = None
         angles, speeds = self._robot.read_encoders(physics)
         self._odometry.update(angles)
         pose = self._robot.get_pose(physics)
+        time_s = float(physics.data.time)
         width, height = self.scenario.arena_size_m
         if self.left_arena_at_s is None and not (0.0 < pose[0] < width and 0.0 < pose[1] < height):
             # Pushed through a wall (a fast mover): nothing after this is navigation.
-            self.left_arena_at_s = float(physics.data.time)
+            self.left_arena_at_s = time_s
         clearance = self._clearance(physics, pose)
         self._new_contacts = self._contacts.update(physics, clearance)
         self.records.append(
-            StepRecord(
-                time_s=float(physics.data.time),
-                pose=pose,
-                pose_estimate=self._pose_estimate(physics),
-                reference=self._last_reference.copy(),
-                error=self._last_error.copy(),
-                mode=int(self._mode),
-                wheel_command_mps=np.asarray(self._command, dtype=float),
-                wheel_speed_mps=np.asarray(speeds) * self._robot.wheel_radius_m,
-                slip=np.asarray(self._robot.wheel_slip(physics), dtype=float),
-                clearance_m=clearance,
-                contacts=self.contact_events,
-            )
+            time_s,
+            pose,
+            self._pose_estimate(physics),
+            self._last_reference,
+            self._last_error,
+            int(self._mode),
+            self._command,
+            speeds * self._robot.wheel_radius_m,
+            self._robot.wheel_slip(physics),
+            clearance,
+            self.contact_events,
         )
 
     def _clearance(self, physics, pose: np.ndarray) -> float:
@@ -581,6 +570,23 @@ class NavigationTask(composer.Task):
     def get_discount(self, physics) -> float:
         """0 at the goal or at an episode-ending contact, else 1."""
         return 0.0 if self.goal_reached(physics) or self._crashed() else 1.0
+
+
+def _action_mps(action) -> tuple[float, float]:
+    """The action as two finite floats (m/s), or a one-line ValueError naming it."""
+    if type(action) is np.ndarray and action.shape == (2,) and action.dtype == np.float64:
+        left, right = action.tolist()
+    else:
+        try:
+            array = np.asarray(action, dtype=float)
+        except (TypeError, ValueError):
+            array = np.full(1, np.nan)
+        if array.shape != (2,):
+            raise ValueError(f"action: expected 2 finite wheel speeds (m/s), got {action!r}")
+        left, right = array.tolist()
+    if not (math.isfinite(left) and math.isfinite(right)):
+        raise ValueError(f"action: expected 2 finite wheel speeds (m/s), got {action!r}")
+    return left, right
 
 
 def _posture(ref) -> np.ndarray:

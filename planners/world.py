@@ -126,6 +126,10 @@ class WorldMap:
     _box_ids: NDArray[np.intp] = field(init=False, repr=False, compare=False)
     _circles: NDArray[np.float64] = field(init=False, repr=False, compare=False)
     _circle_ids: NDArray[np.intp] = field(init=False, repr=False, compare=False)
+    _slabs: tuple[NDArray[np.float64], NDArray[np.float64]] = field(
+        init=False, repr=False, compare=False
+    )
+    _cells: _CellIndex | None = field(init=False, repr=False, compare=False, default=None)
 
     def __post_init__(self) -> None:
         for attr in ("width_m", "height_m"):
@@ -157,6 +161,10 @@ class WorldMap:
             object.__setattr__(self, name, arr)
         object.__setattr__(self, "_box_ids", np.array(box_ids, dtype=np.intp))
         object.__setattr__(self, "_circle_ids", np.array(circle_ids, dtype=np.intp))
+        # The arena's bounds then every box's, per axis, for raycast's stacked slab test.
+        slab_x = np.vstack(([[0.0, self.width_m]], boxes[:, [0, 2]]))
+        slab_y = np.vstack(([[0.0, self.height_m]], boxes[:, [1, 3]]))
+        object.__setattr__(self, "_slabs", (slab_x, slab_y))
 
     # ------------------------------------------------------------------ point queries
     def wall_clearance(self, points_xy: ArrayLike) -> NDArray[np.float64]:
@@ -204,6 +212,8 @@ class WorldMap:
         """
         o = np.asarray(origins_xy, dtype=np.float64).reshape(-1, 2)
         d = np.asarray(directions_xy, dtype=np.float64).reshape(-1, 2)
+        if d.all():
+            return self._raycast_oblique(o, d)
         with np.errstate(divide="ignore", invalid="ignore"):
             inv = 1.0 / d
             # The arena walls: the exit of the ray from [0, W] x [0, H].
@@ -246,8 +256,50 @@ class WorldMap:
                 best = np.minimum(best, np.where(ok, np.maximum(t, 0.0), np.inf).min(axis=1))
         return best
 
+    def _raycast_oblique(self, o: NDArray[np.float64], d: NDArray[np.float64]) -> NDArray:
+        """:meth:`raycast` for rays with no zero direction component, in fewer array calls.
+
+        The same slab arithmetic, element for element, with the arena's bounds and every
+        box's stacked per axis: each ``t`` is the same product ``(bound - o) * (1 / d)`` (the
+        arena's lower bound as ``0 - o``, which is ``-o`` exactly), each ``min``/``max`` of
+        two of them the same pick, so the distances are bitwise those of the general path.
+        The arena exit along an axis is the larger of its two bounds' ``t`` (the bound ahead).
+        """
+        inv = 1.0 / d
+        slab_x, slab_y = self._slabs
+        tx = (slab_x[None, :, :] - o[:, None, None, 0]) * inv[:, None, None, 0]
+        ty = (slab_y[None, :, :] - o[:, None, None, 1]) * inv[:, None, None, 1]
+        lo_x, hi_x = tx.min(axis=2), tx.max(axis=2)
+        lo_y, hi_y = ty.min(axis=2), ty.max(axis=2)
+        best = np.maximum(np.minimum(hi_x[:, 0], hi_y[:, 0]), 0.0)
+        if len(self._boxes):
+            near = np.maximum(np.maximum(lo_x[:, 1:], lo_y[:, 1:]), 0.0)
+            far = np.minimum(hi_x[:, 1:], hi_y[:, 1:])
+            best = np.minimum(best, np.where(far >= near, near, np.inf).min(axis=1))
+        if len(self._circles):
+            best = np.minimum(best, self._raycast_circles(o, d))
+        return best
+
+    def _raycast_circles(self, o: NDArray[np.float64], d: NDArray[np.float64]) -> NDArray:
+        c = self._circles
+        rel = o[:, None, :] - c[None, :, :2]
+        bq = (rel * d[:, None, :]).sum(axis=2)
+        cq = (rel**2).sum(axis=2) - c[None, :, 2] ** 2
+        disc = bq**2 - cq
+        root = np.sqrt(np.maximum(disc, 0.0))
+        t_in = -bq - root
+        t_out = -bq + root
+        t = np.where(cq <= 0, 0.0, t_in)  # origin inside the circle: hit at once
+        ok = (disc >= 0) & (t_out >= 0)
+        return np.where(ok, np.maximum(t, 0.0), np.inf).min(axis=1)
+
     def clearance(self, points_xy: ArrayLike) -> NDArray[np.float64]:
         """Signed distance (m) from each point to the nearest obstacle surface or arena wall.
+
+        A few points (a robot's position, a short predicted arc) inside the arena are measured
+        against the obstacles that can be nearest in their cell of a grid built on first use
+        (:class:`_CellIndex`), with the same arithmetic: the same numbers as measuring every
+        obstacle, at a fraction of the array calls.
 
         Args:
             points_xy: array of shape (..., 2), world frame (m).
@@ -257,6 +309,14 @@ class WorldMap:
             outside the arena.
         """
         p = _as_points(points_xy)
+        if p.ndim == 2 and len(p) <= _FEW_POINTS and self.obstacles:
+            cells = self._cells
+            if cells is None:
+                cells = _CellIndex(self)
+                object.__setattr__(self, "_cells", cells)
+            out = cells.clearance(p.tolist())
+            if out is not None:
+                return np.array(out, dtype=np.float64)
         return np.minimum(self.wall_clearance(p), self.obstacle_clearance(p))
 
     def first_blocking(
@@ -387,6 +447,83 @@ class WorldMap:
         if blocker == "arena":
             return f"outside the arena [0, {self.width_m:.3f}] x [0, {self.height_m:.3f}] m"
         return f"inside {blocker.label()}"
+
+
+#: Up to this many points, WorldMap.clearance measures each against its cell's candidates.
+_FEW_POINTS = 8
+
+
+class _CellIndex:
+    """Which obstacles can be nearest to a point, per cell of a square grid over the arena.
+
+    A signed distance is 1-Lipschitz, so over a cell of half-diagonal ``R`` around centre
+    ``c`` obstacle ``i``'s lies within ``sdf_i(c) +- R``; an obstacle whose lower bound exceeds
+    the least upper bound (the walls' included) is never the nearest anywhere in the cell and
+    is left out. A query then evaluates only the candidates, in plain floats with
+    :meth:`WorldMap.obstacle_clearance`'s arithmetic (``np.hypot`` where both offsets are
+    non-zero, where the other form's sum is that hypotenuse exactly), so its minimum is the
+    same number. Hand-written because no library answers exact nearest-box queries for a
+    handful of points without array overhead that costs more than the query.
+    """
+
+    def __init__(self, world: WorldMap, cell_m: float = 0.05) -> None:
+        self.width_m, self.height_m = world.width_m, world.height_m
+        self.nx = max(1, math.ceil(world.width_m / cell_m))
+        self.ny = max(1, math.ceil(world.height_m / cell_m))
+        self.hx, self.hy = world.width_m / self.nx, world.height_m / self.ny
+        gx = (np.arange(self.nx) + 0.5) * self.hx
+        gy = (np.arange(self.ny) + 0.5) * self.hy
+        centres = np.stack(np.meshgrid(gx, gy, indexing="ij"), axis=-1).reshape(-1, 2)
+        reach = 0.5 * math.hypot(self.hx, self.hy) * (1 + 1e-9) + 1e-12
+        boxes = world._box_sdf(centres) if len(world._boxes) else np.zeros((len(centres), 0))
+        circles = world._circle_sdf(centres) if len(world._circles) else np.zeros((len(centres), 0))
+        upper = world.wall_clearance(centres) + reach
+        if boxes.shape[1]:
+            upper = np.minimum(upper, boxes.min(axis=1) + reach)
+        if circles.shape[1]:
+            upper = np.minimum(upper, circles.min(axis=1) + reach)
+        box_rows = world._boxes.tolist()
+        circle_rows = world._circles.tolist()
+        keep_boxes = (boxes - reach) <= upper[:, None]
+        keep_circles = (circles - reach) <= upper[:, None]
+        self.cells = [
+            (
+                tuple(box_rows[j] for j in np.flatnonzero(kb)),
+                tuple(circle_rows[j] for j in np.flatnonzero(kc)),
+            )
+            for kb, kc in zip(keep_boxes, keep_circles, strict=True)
+        ]
+
+    def clearance(self, points: list[list[float]]) -> list[float] | None:
+        """Signed clearance of each point, or ``None`` if one lies outside the grid."""
+        out = []
+        width, height, ny = self.width_m, self.height_m, self.ny
+        hypot = np.hypot
+        for x, y in points:
+            if not (0.0 <= x < width and 0.0 <= y < height):
+                return None
+            i = min(int(x / self.hx), self.nx - 1)
+            j = min(int(y / self.hy), ny - 1)
+            boxes, circles = self.cells[i * ny + j]
+            best = math.inf
+            for x0, y0, x1, y1 in boxes:
+                dx = x0 - x if x0 - x >= x - x1 else x - x1
+                dy = y0 - y if y0 - y >= y - y1 else y - y1
+                if dx > 0.0 and dy > 0.0:
+                    d = float(hypot(dx, dy)) + 0.0  # outside, off a corner: inside term 0
+                else:
+                    outside = (dx if dx > 0.0 else 0.0) + (dy if dy > 0.0 else 0.0)
+                    inside = dx if dx >= dy else dy
+                    d = outside + (inside if inside < 0.0 else 0.0)
+                if d < best:
+                    best = d
+            for cx, cy, r in circles:
+                d = float(hypot(x - cx, y - cy)) - r
+                if d < best:
+                    best = d
+            wall = min(min(x, width - x), min(y, height - y))
+            out.append(wall if wall < best else best)
+        return out
 
 
 def _point_segment_distance(
