@@ -23,6 +23,8 @@ KHEPERA_BODY_RADIUS_M = 0.070
 
 
 def _check_wheel_base(wheel_base_m: float) -> None:
+    if type(wheel_base_m) is float and 0.0 < wheel_base_m < math.inf:
+        return  # the common case, checked without the general validator's overhead
     validation.finite("wheel_base_m", wheel_base_m, minimum=0, exclusive_minimum=True, unit="m")
 
 

@@ -598,19 +598,26 @@ class KheperaIV(composer.Robot):
         mujoco.mj_objectVelocity(
             model, data, mujoco.mjtObj.mjOBJ_XBODY, h.root_body_id, velocity, 0
         )
-        wx, wy, wz, vx, vy, _ = velocity  # forward is horizontal: v_z does not count
+        # Plain floats from here: the same IEEE operations as on numpy scalars, cheaper.
+        wx, wy, wz, vx, vy, _ = velocity.tolist()  # forward is horizontal: v_z does not count
         xmat = data.xmat[h.root_body_id]
-        norm = math.hypot(xmat[0], xmat[3])
-        fx, fy = xmat[0] / norm, xmat[3] / norm
-        base = data.xpos[h.root_body_id]
-        slip = np.full(2, np.nan)
-        for i, (body, dof) in enumerate(zip(h.wheel_body_ids, h.wheel_dof_adr, strict=True)):
-            centre = data.xpos[body]
+        m0, m3 = float(xmat[0]), float(xmat[3])
+        norm = math.hypot(m0, m3)
+        fx, fy = m0 / norm, m3 / norm
+        xpos = data.xpos
+        bx, by, bz = xpos[h.root_body_id].tolist()
+        radius = self.wheel_radius_m
+        slip = [math.nan, math.nan]
+        qvel = data.qvel
+        for i, (body, dof) in enumerate(
+            zip(h.wheel_body_ids.tolist(), h.wheel_dof_adr.tolist(), strict=True)
+        ):
+            cx, cy, cz = xpos[body].tolist()
             # The contact point's offset from the base origin, and its velocity v + w x r.
-            rx, ry = centre[0] - base[0], centre[1] - base[1]
-            rz = centre[2] - self.wheel_radius_m - base[2]
+            rx, ry = cx - bx, cy - by
+            rz = cz - radius - bz
             v_ground = (vx + wy * rz - wz * ry) * fx + (vy + wz * rx - wx * rz) * fy
-            rolling = data.qvel[dof] * self.wheel_radius_m
+            rolling = float(qvel[dof]) * radius
             if abs(rolling) >= _SLIP_MIN_ROLLING_MPS:
                 slip[i] = (rolling - v_ground) / abs(rolling)
-        return slip
+        return np.array(slip)

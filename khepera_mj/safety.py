@@ -18,6 +18,7 @@ exactly.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from typing import TYPE_CHECKING
 
@@ -129,11 +130,11 @@ def shield(
     moving = moving_points is not None and len(moving_points) > 0
 
     def clearance_for(v_try: float) -> tuple[float, float]:
-        times = np.linspace(params.horizon_s / params.samples, params.horizon_s, params.samples)
+        times = _linspace(params.horizon_s / params.samples, params.horizon_s, params.samples)
         static = _clearance(predicted_positions(pose, v_try, w, times), points, known_map).min()
         if not moving:
             return static, np.inf
-        times_m = np.linspace(0.0, params.moving_horizon_s, 4 * params.samples)
+        times_m = _linspace(0.0, params.moving_horizon_s, 4 * params.samples)
         robot = predicted_positions(pose, v_try, w, times_m)
         future = moving_points[None, :, :] + times_m[:, None, None] * moving_velocity_mps
         gaps = np.hypot(*(robot[:, None, :] - future).transpose(2, 0, 1))
@@ -224,6 +225,14 @@ class SafetyShield:
         # Keep the controller's own sense of turn when it has one, else the preferred side.
         side = int(np.sign(w)) if abs(w) > 1e-3 else (prefer_side or 1)
         return wheel_speeds_from_unicycle(0.0, side * turn, base)
+
+
+@functools.lru_cache(maxsize=64)
+def _linspace(start: float, stop: float, num: int) -> np.ndarray:
+    """``np.linspace(start, stop, num)``, made once per settings (read-only)."""
+    times = np.linspace(start, stop, num)
+    times.setflags(write=False)
+    return times
 
 
 def _clearance(positions: np.ndarray, points: np.ndarray, known_map: WorldMap | None) -> np.ndarray:

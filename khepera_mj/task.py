@@ -546,8 +546,9 @@ class NavigationTask(composer.Task):
 
     def goal_reached(self, physics) -> bool:
         """True when the robot's real centre is within the goal tolerance."""
-        pose = self._robot.get_pose(physics)
-        distance = np.hypot(*(pose[:2] - self.scenario.goal_xy_m))
+        x, y, _ = self._robot.get_pose(physics).tolist()
+        goal_x, goal_y = self.scenario.goal_xy_m
+        distance = np.hypot(x - goal_x, y - goal_y)
         return bool(distance < self.scenario.goal_tolerance_m)
 
     def should_terminate_episode(self, physics) -> bool:

@@ -466,7 +466,7 @@ class _CellIndex:
     handful of points without array overhead that costs more than the query.
     """
 
-    def __init__(self, world: WorldMap, cell_m: float = 0.05) -> None:
+    def __init__(self, world: WorldMap, cell_m: float = 0.1) -> None:
         self.width_m, self.height_m = world.width_m, world.height_m
         self.nx = max(1, math.ceil(world.width_m / cell_m))
         self.ny = max(1, math.ceil(world.height_m / cell_m))
@@ -482,17 +482,24 @@ class _CellIndex:
             upper = np.minimum(upper, boxes.min(axis=1) + reach)
         if circles.shape[1]:
             upper = np.minimum(upper, circles.min(axis=1) + reach)
-        box_rows = world._boxes.tolist()
-        circle_rows = world._circles.tolist()
-        keep_boxes = (boxes - reach) <= upper[:, None]
-        keep_circles = (circles - reach) <= upper[:, None]
-        self.cells = [
+        keep = np.hstack(((boxes - reach) <= upper[:, None], (circles - reach) <= upper[:, None]))
+        # Neighbouring cells mostly share their candidates: one tuple per distinct set.
+        if keep.shape[1] <= 62:  # each row's set as the bits of one integer: a quick sort
+            bits = keep.astype(np.int64) @ (np.int64(1) << np.arange(keep.shape[1], dtype=np.int64))
+            _, first, which = np.unique(bits, return_index=True, return_inverse=True)
+            patterns = keep[first]
+        else:
+            patterns, which = np.unique(keep, axis=0, return_inverse=True)
+        box_rows, circle_rows = world._boxes.tolist(), world._circles.tolist()
+        nb = len(box_rows)
+        sets = [
             (
-                tuple(box_rows[j] for j in np.flatnonzero(kb)),
-                tuple(circle_rows[j] for j in np.flatnonzero(kc)),
+                tuple(box_rows[j] for j in np.flatnonzero(row[:nb])),
+                tuple(circle_rows[j] for j in np.flatnonzero(row[nb:])),
             )
-            for kb, kc in zip(keep_boxes, keep_circles, strict=True)
+            for row in patterns
         ]
+        self.cells = [sets[k] for k in np.ravel(which).tolist()]
 
     def clearance(self, points: list[list[float]]) -> list[float] | None:
         """Signed clearance of each point, or ``None`` if one lies outside the grid."""
