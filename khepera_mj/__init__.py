@@ -16,23 +16,21 @@ Importing this package does not touch ``MUJOCO_GL``; the modules that import MuJ
 With Gymnasium installed it registers the ``khepera_mj/<scenario>-v0`` environments.
 """
 
-import importlib.util
+from khepera_mj import gym_registration as _gym_registration
 
-from khepera_mj.plugins import PluginError
-from khepera_mj.scenario import (
-    Scenario,
-    ScenarioError,
-    builtin_names,
-    load_scenario,
-)
-
-# Imported on first use: they pull in MuJoCo and dm_control.
+# Imported on first use, so that ``import khepera_mj`` stays cheap (the Gymnasium start-up hook
+# imports it in every interpreter): scipy, MuJoCo and dm_control load with the name that needs them.
 _LAZY = {
     "load": "khepera_mj.evaluation",
     "evaluate": "khepera_mj.evaluation",
     "EpisodeResult": "khepera_mj.evaluation",
     "NavigationTask": "khepera_mj.task",
     "Mode": "khepera_mj.navigation",
+    "PluginError": "khepera_mj.plugins",
+    "Scenario": "khepera_mj.scenario",
+    "ScenarioError": "khepera_mj.scenario",
+    "builtin_names": "khepera_mj.scenario",
+    "load_scenario": "khepera_mj.scenario",
 }
 
 __all__ = [
@@ -62,7 +60,4 @@ def __dir__() -> list[str]:
     return sorted({*globals(), *_LAZY})
 
 
-if importlib.util.find_spec("gymnasium") is not None:
-    from khepera_mj.gym_env import register_envs as _register_gym_envs
-
-    _register_gym_envs()
+_gym_registration.install()

@@ -1,7 +1,6 @@
 """The navigation task as a Gymnasium environment (the optional ``gym`` extra).
 
-    import gymnasium
-    import khepera_mj  # registers the ids (Gymnasium 0.x finds them through an entry point)
+    import gymnasium  # the ids are registered as Gymnasium is imported
 
     env = gymnasium.make("khepera_mj/paper-s1-v0")
     env = gymnasium.make("khepera_mj/Scenario-v0", scenario="my.toml", autopilot=True)
@@ -24,15 +23,10 @@ import numpy as np
 from gymnasium import spaces
 
 from khepera_mj import observations
+from khepera_mj.gym_registration import SCENARIO_ID, env_id, register_envs
 from khepera_mj.scenario import Scenario
 
-#: The id of the environment that takes any scenario (``scenario=`` a name, path or Scenario).
-SCENARIO_ID = "khepera_mj/Scenario-v0"
-
-
-def env_id(scenario_name: str) -> str:
-    """The Gymnasium id of a built-in scenario: ``khepera_mj/<name>-v0``."""
-    return f"khepera_mj/{scenario_name}-v0"
+__all__ = ["SCENARIO_ID", "KheperaNavEnv", "env_id", "register_envs"]
 
 
 class KheperaNavEnv(gymnasium.Env):
@@ -221,21 +215,3 @@ def _space(info: observations.ObservationInfo) -> spaces.Space:
     return spaces.Box(
         low=info.low.astype(np.float32), high=info.high.astype(np.float32), dtype=np.float32
     )
-
-
-def register_envs() -> None:
-    """Registers ``khepera_mj/<scenario>-v0`` for every built-in and ``khepera_mj/Scenario-v0``.
-
-    Called by ``import khepera_mj`` when Gymnasium is installed, and by Gymnasium 0.x itself
-    through the ``gymnasium.envs`` entry point; registering twice is a no-op.
-    """
-    from gymnasium.envs.registration import register, registry
-
-    from khepera_mj.scenario import builtin_names
-
-    entry = "khepera_mj.gym_env:KheperaNavEnv"
-    for name in builtin_names():
-        if env_id(name) not in registry:
-            register(id=env_id(name), entry_point=entry, kwargs={"scenario": name})
-    if SCENARIO_ID not in registry:
-        register(id=SCENARIO_ID, entry_point=entry)

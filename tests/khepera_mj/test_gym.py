@@ -11,7 +11,7 @@ import pytest
 
 gymnasium = pytest.importorskip("gymnasium", reason="the gym extra (gymnasium) is not installed")
 
-import khepera_mj  # noqa: E402  (registers the ids)
+import khepera_mj  # noqa: E402
 from khepera_mj import observations  # noqa: E402
 from khepera_mj.gym_env import KheperaNavEnv, env_id  # noqa: E402
 
@@ -197,3 +197,60 @@ def _readme_table(marker: str) -> dict[str, list[str]]:
         cells = [c.strip() for c in line.strip().strip("|").split("|")]
         rows[cells[0].strip("`")] = cells[1:]
     return rows
+
+
+NOT_INSTALLED = "khepera-mj is not installed here (no khepera_mj_gymnasium.pth in site-packages)"
+
+
+def _installed_hook() -> Path | None:
+    import site
+    import sysconfig
+
+    folders = {sysconfig.get_paths()["purelib"], *site.getsitepackages()}
+    for folder in folders:
+        if (Path(folder) / "khepera_mj_gymnasium.pth").is_file():
+            return Path(folder) / "khepera_mj_gymnasium.pth"
+    return None
+
+
+def _python(code: str) -> str:
+    import subprocess
+    import sys
+
+    done = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True
+    )
+    return done.stdout.strip()
+
+
+def test_importing_gymnasium_alone_registers_the_ids_and_imports_nothing_heavy():
+    if _installed_hook() is None:
+        pytest.skip(NOT_INSTALLED)
+    out = _python(
+        "import sys, gymnasium\n"
+        "print('khepera_mj/paper-s1-v0' in gymnasium.registry,"
+        " 'khepera_mj/Scenario-v0' in gymnasium.registry,"
+        " any(m in sys.modules for m in ('mujoco', 'dm_control', 'scipy', 'khepera_mj.gym_env')))"
+    )
+    assert out == "True True False"
+
+
+def test_make_works_without_importing_the_package():
+    if _installed_hook() is None:
+        pytest.skip(NOT_INSTALLED)
+    out = _python(
+        "import gymnasium\n"
+        "env = gymnasium.make('khepera_mj/paper-s1-v0')\n"
+        "obs, _ = env.reset(seed=1)\n"
+        "print(type(env.unwrapped).__name__, obs['pose'].shape)"
+    )
+    assert out == "KheperaNavEnv (3,)"
+
+
+def test_importing_the_package_stays_light():
+    out = _python(
+        "import sys, khepera_mj\n"
+        "print(any(m in sys.modules for m in ('mujoco', 'dm_control', 'scipy', 'numpy')),"
+        " sorted(set(khepera_mj.__all__) - set(dir(khepera_mj))))"
+    )
+    assert out == "False []"
