@@ -2,17 +2,17 @@
 
 from __future__ import annotations
 
-import argparse
 import csv
 import io
 import json
+import re
 import subprocess
 import sys
 
 import pytest
 
 from khepera_mj import __version__
-from khepera_mj.cli import COMPARE_COLUMNS, build_parser, format_table, main
+from khepera_mj.cli import COMPARE_COLUMNS, format_table, main
 
 ROWS = [
     {
@@ -46,21 +46,47 @@ ROWS = [
 ]
 
 
-def _subparsers(parser: argparse.ArgumentParser):
-    for action in parser._actions:
-        if isinstance(action, argparse._SubParsersAction):
-            yield from action.choices.items()
+def _help(argv: list[str], capsys) -> str:
+    with pytest.raises(SystemExit) as stop:
+        main([*argv, "--help"])
+    assert stop.value.code == 0
+    return capsys.readouterr().out
 
 
-def test_every_option_and_argument_has_a_help_line():
-    parser = build_parser()
-    commands = dict(_subparsers(parser))
+def _entries(help_text: str, section: str) -> list[list[str]]:
+    """The entries of one section of an argparse help text, each as its lines."""
+    lines = help_text.split(f"\n{section}:\n", 1)[1].split("\n\n", 1)[0].splitlines()
+    entries: list[list[str]] = []
+    for line in lines:
+        if re.match(r"^  \S", line):
+            entries.append([line])
+        elif entries:
+            entries[-1].append(line)
+    return entries
+
+
+def _commands(capsys) -> list[str]:
+    # The COMMAND group lists each command on its own line, indented by four.
+    top = _help([], capsys)
+    listed = top.split("\n  COMMAND\n", 1)[1].split("\n\n", 1)[0]
+    return [m.group(1) for m in re.finditer(r"^    (\S+)", listed, flags=re.MULTILINE)]
+
+
+def test_every_option_and_argument_has_a_help_line(capsys):
+    commands = _commands(capsys)
     assert {"list", "plan", "run", "compare", "results", "demo", "sweep", "report"} <= set(commands)
-    for name, sub in commands.items():
-        for action in sub._actions:
-            assert action.help, f"{name} {action.option_strings or action.dest}: no help"
-    run = commands["run"].format_help()
-    assert "a built-in name (khepera-mj list) or a TOML file" in run
+    for name in commands:
+        text = _help([name], capsys)
+        for section in ("positional arguments", "options"):
+            if f"\n{section}:\n" not in text:
+                continue
+            for entry in _entries(text, section):
+                # With help: text after the invocation on its line, or on indented lines below.
+                described = re.search(r"\S\s{2,}\S", entry[0].strip()) or any(
+                    line.strip() for line in entry[1:]
+                )
+                assert described, f"{name} {entry[0].strip()}: no help"
+    assert "a built-in name (khepera-mj list) or a TOML file" in _help(["run"], capsys)
 
 
 def test_version_and_python_dash_m(capsys):
