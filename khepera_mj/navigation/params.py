@@ -324,6 +324,13 @@ class ReplanParams:
         exact_optimum: Run the planner's exact-optimum step on a replan (its visibility-graph
             shortcut); ``False`` skips it and keeps the roadmap route pulled taut, cheaper on a
             map cluttered with seen cells.
+        min_clearance_m: When no route keeps the planner's ``clearance_m`` (an unexpected
+            obstacle has narrowed the only passage below twice the inflated radius), the replan
+            is tried again with lower clearances, evenly spaced at most ``clearance_step_m``
+            apart (at most four lower tries), down to this (m); the avoider and the shield keep
+            the body off the walls in such a passage. The planner's clearance or above: no
+            second try.
+        clearance_step_m: See ``min_clearance_m`` (m).
     """
 
     enabled: bool = True
@@ -334,9 +341,13 @@ class ReplanParams:
     free_start_reach_m: float = 0.3
     free_start_slack_m: float = 0.01
     exact_optimum: bool = True
+    min_clearance_m: float = 0.02
+    clearance_step_m: float = 0.01
 
     def __post_init__(self) -> None:
-        check_fields(self, positive=("seen_cell_m", "cell_m", "free_start_reach_m"))
+        check_fields(
+            self, positive=("seen_cell_m", "cell_m", "free_start_reach_m", "clearance_step_m")
+        )
 
 
 @dataclasses.dataclass(frozen=True)

@@ -22,6 +22,9 @@ from planners.errors import PlanningError
 from planners.roadmap import Plan, PlannerParams, plan
 from planners.world import Circle, WorldMap
 
+#: Lower clearances a replan tries at most after the planner's own (each is one planner call).
+MAX_RELAXATIONS = 4
+
 
 @dataclasses.dataclass(frozen=True)
 class Replan:
@@ -31,10 +34,13 @@ class Replan:
         start_xy_m: Where the route starts: the robot, or the free point a straight lead-in
             from the robot reaches first.
         plan: The planner's result from there to the goal.
+        clearance_m: The clearance it was planned with: the planner's, or a lower one of
+            :attr:`ReplanParams.min_clearance_m`'s ladder when none kept the planner's (m).
     """
 
     start_xy_m: np.ndarray
     plan: Plan
+    clearance_m: float
 
 
 class Replanner:
@@ -112,7 +118,9 @@ class Replanner:
         The planner starts where the robot's centre is clear of the inflated obstacles: at the
         robot, or at the nearest point reached by a straight segment that comes no nearer to
         anything than the robot already is (a stalled robot is usually inside an inflated
-        region; see :func:`free_start`).
+        region; see :func:`free_start`). Where no route keeps the planner's clearance, lower
+        ones are tried (:meth:`clearances_m`): an unexpected obstacle in the one passage of a
+        cluttered map otherwise leaves the robot stuck in front of it for good.
         """
         params = self.planner_params
         if params is None:
@@ -121,22 +129,41 @@ class Replanner:
             params = dataclasses.replace(params, exact_optimum=False)
         xy = np.asarray(xy, dtype=float)
         world = self.world(xy, sweep)
-        start = free_start(
-            world,
-            xy,
-            self.planner_params.margin_m,
-            self.params.free_start_reach_m,
-            self.params.free_start_slack_m,
-        )
-        try:
+        for clearance in self.clearances_m():
+            tried = dataclasses.replace(params, clearance_m=clearance)
+            start = free_start(
+                world,
+                xy,
+                tried.margin_m,
+                self.params.free_start_reach_m,
+                self.params.free_start_slack_m,
+            )
             if start is None:
-                raise PlanningError("no free start near the robot")
-            route = plan(world, start, self.goal_xy_m, params, self.rng)
-        except PlanningError:
-            self.failed_replans += 1
-            return None
-        self.replans += 1
-        return Replan(start, route)
+                continue
+            try:
+                route = plan(world, start, self.goal_xy_m, tried, self.rng)
+            except PlanningError:
+                continue
+            self.replans += 1
+            return Replan(start, route, clearance)
+        self.failed_replans += 1
+        return None
+
+    def clearances_m(self) -> list[float]:
+        """The clearances a replan tries, in order: the planner's, then lower ones evenly
+        spaced down to :attr:`ReplanParams.min_clearance_m`, at most
+        :attr:`ReplanParams.clearance_step_m` apart and at most :data:`MAX_RELAXATIONS` of them
+        (wider apart when more would be needed; m)."""
+        if self.planner_params is None:
+            return []
+        top = float(self.planner_params.clearance_m)
+        floor, step = float(self.params.min_clearance_m), float(self.params.clearance_step_m)
+        if floor >= top:
+            return [top]
+        count = min(math.ceil((top - floor) / step - 1e-9), MAX_RELAXATIONS)
+        return [top] + [
+            max(floor, round(top - (top - floor) * k / count, 12)) for k in range(1, count + 1)
+        ]
 
 
 def free_start(

@@ -57,10 +57,38 @@ def test_a_replan_counts_routes_and_failures():
     found = r.replan(np.array([0.85, 1.0]))
     assert found is not None and r.replans == 1
     np.testing.assert_allclose(found.plan.control_points[-1], [2.7, 1.0])
-    stuck = replanner(planner=PlannerParams(node_count=9, clearance_m=1.0))
+    stuck = replanner(planner=PlannerParams(node_count=9, clearance_m=1.0), min_clearance_m=1.0)
     assert stuck.replan(np.array([0.85, 1.0])) is None and stuck.failed_replans == 1
     assert not replanner(enabled=False).enabled
     assert not Replanner(WORLD, (2.7, 1.0), None, ReplanParams(), np.random.default_rng()).enabled
+
+
+def test_the_clearance_ladder():
+    assert replanner().clearances_m() == [0.05, 0.04, 0.03, 0.02]
+    assert replanner(min_clearance_m=0.05).clearances_m() == [0.05]
+    assert replanner(min_clearance_m=0.2).clearances_m() == [0.05]
+    # Steps of 0.02 from 0.05 to 0: three tries below, evenly spaced, the last at the floor.
+    assert replanner(min_clearance_m=0.0, clearance_step_m=0.02).clearances_m() == pytest.approx(
+        [0.05, 0.05 * 2 / 3, 0.05 / 3, 0.0]
+    )
+    wide = replanner(planner=PlannerParams(node_count=9, clearance_m=1.0))
+    assert wide.clearances_m() == [1.0, 0.755, 0.51, 0.265, 0.02]  # at most four lower tries
+
+
+def test_a_passage_too_narrow_for_the_planners_clearance_is_replanned_with_less():
+    # A wall across the map with a 0.22 m gap: below 2 x (0.07 + 0.05) = 0.24 m, above
+    # 2 x (0.07 + 0.02) = 0.18 m.
+    wall = (Box(1.4, 0.0, 1.6, 0.89), Box(1.4, 1.11, 1.6, 2.0))
+    world = WorldMap(3.0, 2.0, wall)
+    r = Replanner(world, (2.7, 1.0), PLANNER, ReplanParams(), np.random.default_rng(0))
+    found = r.replan(np.array([0.6, 1.0]))
+    assert found is not None and r.replans == 1 and r.failed_replans == 0
+    assert found.clearance_m < 0.05
+    assert found.plan.min_clearance_m >= 0.07 + found.clearance_m - 1e-9
+    strict = Replanner(
+        world, (2.7, 1.0), PLANNER, ReplanParams(min_clearance_m=0.05), np.random.default_rng(0)
+    )
+    assert strict.replan(np.array([0.6, 1.0])) is None and strict.failed_replans == 1
 
 
 def test_the_planner_can_skip_the_exact_optimum():
@@ -85,3 +113,7 @@ def test_replan_settings_are_validated():
         ReplanParams(cell_m=0.0)
     with pytest.raises(ValueError, match=r"ReplanParams\.max_cells"):
         ReplanParams(max_cells=-1)
+    with pytest.raises(ValueError, match=r"ReplanParams\.clearance_step_m"):
+        ReplanParams(clearance_step_m=0.0)
+    with pytest.raises(ValueError, match=r"ReplanParams\.min_clearance_m"):
+        ReplanParams(min_clearance_m=-0.01)
