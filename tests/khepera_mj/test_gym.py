@@ -202,15 +202,15 @@ def _readme_table(marker: str) -> dict[str, list[str]]:
 NOT_INSTALLED = "khepera-mj is not installed here (no khepera_mj_gymnasium.pth in site-packages)"
 
 
-def _installed_hook() -> Path | None:
+@pytest.fixture
+def installed() -> None:
+    """Skips where the package runs from a source tree without its start-up file installed."""
     import site
     import sysconfig
 
     folders = {sysconfig.get_paths()["purelib"], *site.getsitepackages()}
-    for folder in folders:
-        if (Path(folder) / "khepera_mj_gymnasium.pth").is_file():
-            return Path(folder) / "khepera_mj_gymnasium.pth"
-    return None
+    if not any((Path(folder) / "khepera_mj_gymnasium.pth").is_file() for folder in folders):
+        pytest.skip(NOT_INSTALLED)
 
 
 def _python(code: str) -> str:
@@ -223,9 +223,7 @@ def _python(code: str) -> str:
     return done.stdout.strip()
 
 
-def test_importing_gymnasium_alone_registers_the_ids_and_imports_nothing_heavy():
-    if _installed_hook() is None:
-        pytest.skip(NOT_INSTALLED)
+def test_importing_gymnasium_alone_registers_the_ids_and_imports_nothing_heavy(installed):
     out = _python(
         "import sys, gymnasium\n"
         "print('khepera_mj/paper-s1-v0' in gymnasium.registry,"
@@ -235,9 +233,7 @@ def test_importing_gymnasium_alone_registers_the_ids_and_imports_nothing_heavy()
     assert out == "True True False"
 
 
-def test_make_works_without_importing_the_package():
-    if _installed_hook() is None:
-        pytest.skip(NOT_INSTALLED)
+def test_make_works_without_importing_the_package(installed):
     out = _python(
         "import gymnasium\n"
         "env = gymnasium.make('khepera_mj/paper-s1-v0')\n"
