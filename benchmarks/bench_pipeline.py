@@ -1,29 +1,40 @@
-"""Closed-loop cost of a ``paper-s1`` episode against the physics floor, side by side.
+"""Closed-loop cost of navigation episodes against the physics floor, side by side.
 
-The episode is ``khepera_mj.evaluation.evaluate("paper-s1", "smc", "fuzzy")`` (headless, the
-navigator at 50 Hz, 10 physics steps per control step). The floor is MuJoCo alone: a copy of the
-same compiled model (the unexpected obstacles already placed by the episode's reset), the same
+Each scenario of ``SCENARIOS`` (``paper-s1``, ``paper-s4`` with its moving obstacle,
+``paper-s3`` with its crates) runs as ``khepera_mj.evaluation.evaluate`` steps it (smc + fuzzy,
+headless, the navigator at 50 Hz, 10 physics steps per control step); its control steps are
+timed, not the set-up (compile, planning, reset). The floor is MuJoCo alone: a copy of the same
+compiled model (the unexpected obstacles already placed by the episode's reset), the same
 initial state, constant controls (both wheels at the navigator's cruise speed), and
-``mujoco.mj_step`` called as many times as the episode took physics steps
-(``metrics["sim_steps"]``). Two more rows split the difference without a profiler:
+``mujoco.mj_step`` called as many times as the episode took physics steps, with the model's
+sensors computed on every step as ``mj_step`` does. More runs split the difference:
 
+* ``floor, sensors off``: the same steps with ``mjDSBL_SENSOR``; the environment computes
+  the sensors on the last substep of each control step only (see
+  :mod:`khepera_mj.environment`), so the composer run can cost less than the floor;
 * ``replay``: the floor again, but each control period's ``ctrl`` is the one the episode applied
   (same trajectory, same contacts), to show the constant-control floor is not flattering;
-* ``no navigator``: the same composer environment with ``autopilot=False`` stepped with a
-  constant action for the same number of control steps (composer, observables, the task's
-  ``before_step``/``after_step`` bookkeeping, no navigator or sensors processing);
-* ``composer only``: as ``no navigator`` but with the task's step hooks (``before_step``,
-  ``after_step``, reward, discount, termination) replaced by no-ops on the instance: what
-  dm_control's composer itself costs (10 Python-level substeps per control step, the
-  observation updater, the enabled observables), the least any composer task can cost.
+* ``composer only``: the same environment with ``autopilot=False`` and the task's step hooks
+  (``before_step``, ``after_step``, reward, discount, termination) replaced by no-ops on the
+  instance: the substeps, the observation updater and the enabled observables, the least any
+  composer task costs;
+* ``no navigator``: ``autopilot=False`` stepped with a constant action (the task's bookkeeping
+  for a user's own policy, no navigator).
 
-Episodes, floors and the no-navigator run are interleaved and the best of ``repeats`` is kept.
-``overhead`` is episode wall time / floor wall time; the real-time factor is simulated seconds /
-wall seconds. ``profile()`` runs the episode once under cProfile and charges every function's own
-time to a module group (numpy, scipy and builtins are charged to whoever called them).
+The per-control-step split of the closed loop: ``composer`` is the composer-only run,
+``navigator`` the time spent in ``Navigator.step`` and ``SafetyShield.filter`` inside the
+episode (timed around the two calls), ``task`` the rest of the episode (sensing, noise, the
+action path, records, contacts, clearance, reward and termination, observables' values).
 
-Run: ``python benchmarks/bench_pipeline.py [--repeats 2] [--profile]`` from the repository root.
-``run()`` and ``profile()`` return dicts for the all-benchmarks runner.
+Every side is timed in CPU seconds of this process (``time.process_time``), scenarios and runs
+are interleaved, and the best of ``repeats`` is kept. ``overhead`` is episode / floor; the
+real-time factor is simulated seconds / CPU seconds. ``profile()`` runs the ``paper-s1``
+episode once under cProfile and charges every function's own time to a module group (numpy,
+scipy and builtins are charged to whoever called them).
+
+Run: ``python benchmarks/bench_pipeline.py [--repeats 2] [--scenarios paper-s1,...]
+[--profile]`` from the repository root. ``run()`` and ``profile()`` return dicts for the
+all-benchmarks runner.
 """
 
 from __future__ import annotations

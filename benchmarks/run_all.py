@@ -66,8 +66,8 @@ def pipeline_rows(repeats: int = 2) -> list[dict]:
         floor = sc["floor_us"]
         for label, key, limit, what in (
             ("composer", "composer_us", 1.5, "the task's hooks no-ops, physics included"),
-            ("task", "task_us", 0.3, "autopilot=False run minus composer alone"),
-            ("navigator", "navigator_us", 1.0, "episode minus the autopilot=False run"),
+            ("task", "task_us", 0.3, "episode minus navigator minus composer alone"),
+            ("navigator", "navigator_us", 1.0, "Navigator.step + SafetyShield.filter"),
         ):
             rows.append(
                 _row(
@@ -99,7 +99,7 @@ def pipeline_rows(repeats: int = 2) -> list[dict]:
                 f"{sc['rtf_episode']:.1f}x ({sc['rtf_floor']:.0f}x)",
                 "-",
                 None,
-                f"simulated s / wall s; without navigator {sc['rtf_no_navigator']:.1f}x",
+                f"simulated s / CPU s; autopilot off {sc['rtf_no_navigator']:.1f}x",
             ),
         ]
     return rows

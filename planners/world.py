@@ -126,9 +126,6 @@ class WorldMap:
     _box_ids: NDArray[np.intp] = field(init=False, repr=False, compare=False)
     _circles: NDArray[np.float64] = field(init=False, repr=False, compare=False)
     _circle_ids: NDArray[np.intp] = field(init=False, repr=False, compare=False)
-    _slabs: tuple[NDArray[np.float64], NDArray[np.float64]] = field(
-        init=False, repr=False, compare=False
-    )
     _cells: _CellIndex | None = field(init=False, repr=False, compare=False, default=None)
 
     def __post_init__(self) -> None:
@@ -161,10 +158,6 @@ class WorldMap:
             object.__setattr__(self, name, arr)
         object.__setattr__(self, "_box_ids", np.array(box_ids, dtype=np.intp))
         object.__setattr__(self, "_circle_ids", np.array(circle_ids, dtype=np.intp))
-        # The arena's bounds then every box's, per axis, for raycast's stacked slab test.
-        slab_x = np.vstack(([[0.0, self.width_m]], boxes[:, [0, 2]]))
-        slab_y = np.vstack(([[0.0, self.height_m]], boxes[:, [1, 3]]))
-        object.__setattr__(self, "_slabs", (slab_x, slab_y))
 
     # ------------------------------------------------------------------ point queries
     def wall_clearance(self, points_xy: ArrayLike) -> NDArray[np.float64]:
@@ -212,8 +205,6 @@ class WorldMap:
         """
         o = np.asarray(origins_xy, dtype=np.float64).reshape(-1, 2)
         d = np.asarray(directions_xy, dtype=np.float64).reshape(-1, 2)
-        if d.all():
-            return self._raycast_oblique(o, d)
         with np.errstate(divide="ignore", invalid="ignore"):
             inv = 1.0 / d
             # The arena walls: the exit of the ray from [0, W] x [0, H].
@@ -255,43 +246,6 @@ class WorldMap:
                 ok = (disc >= 0) & (t_out >= 0)
                 best = np.minimum(best, np.where(ok, np.maximum(t, 0.0), np.inf).min(axis=1))
         return best
-
-    def _raycast_oblique(self, o: NDArray[np.float64], d: NDArray[np.float64]) -> NDArray:
-        """:meth:`raycast` for rays with no zero direction component, in fewer array calls.
-
-        The same slab arithmetic, element for element, with the arena's bounds and every
-        box's stacked per axis: each ``t`` is the same product ``(bound - o) * (1 / d)`` (the
-        arena's lower bound as ``0 - o``, which is ``-o`` exactly), each ``min``/``max`` of
-        two of them the same pick, so the distances are bitwise those of the general path.
-        The arena exit along an axis is the larger of its two bounds' ``t`` (the bound ahead).
-        """
-        inv = 1.0 / d
-        slab_x, slab_y = self._slabs
-        tx = (slab_x[None, :, :] - o[:, None, None, 0]) * inv[:, None, None, 0]
-        ty = (slab_y[None, :, :] - o[:, None, None, 1]) * inv[:, None, None, 1]
-        lo_x, hi_x = tx.min(axis=2), tx.max(axis=2)
-        lo_y, hi_y = ty.min(axis=2), ty.max(axis=2)
-        best = np.maximum(np.minimum(hi_x[:, 0], hi_y[:, 0]), 0.0)
-        if len(self._boxes):
-            near = np.maximum(np.maximum(lo_x[:, 1:], lo_y[:, 1:]), 0.0)
-            far = np.minimum(hi_x[:, 1:], hi_y[:, 1:])
-            best = np.minimum(best, np.where(far >= near, near, np.inf).min(axis=1))
-        if len(self._circles):
-            best = np.minimum(best, self._raycast_circles(o, d))
-        return best
-
-    def _raycast_circles(self, o: NDArray[np.float64], d: NDArray[np.float64]) -> NDArray:
-        c = self._circles
-        rel = o[:, None, :] - c[None, :, :2]
-        bq = (rel * d[:, None, :]).sum(axis=2)
-        cq = (rel**2).sum(axis=2) - c[None, :, 2] ** 2
-        disc = bq**2 - cq
-        root = np.sqrt(np.maximum(disc, 0.0))
-        t_in = -bq - root
-        t_out = -bq + root
-        t = np.where(cq <= 0, 0.0, t_in)  # origin inside the circle: hit at once
-        ok = (disc >= 0) & (t_out >= 0)
-        return np.where(ok, np.maximum(t, 0.0), np.inf).min(axis=1)
 
     def clearance(self, points_xy: ArrayLike) -> NDArray[np.float64]:
         """Signed distance (m) from each point to the nearest obstacle surface or arena wall.
@@ -460,10 +414,10 @@ class _CellIndex:
     ``c`` obstacle ``i``'s lies within ``sdf_i(c) +- R``; an obstacle whose lower bound exceeds
     the least upper bound (the walls' included) is never the nearest anywhere in the cell and
     is left out. A query then evaluates only the candidates, in plain floats with
-    :meth:`WorldMap.obstacle_clearance`'s arithmetic (``np.hypot`` where both offsets are
-    non-zero, where the other form's sum is that hypotenuse exactly), so its minimum is the
-    same number. Hand-written because no library answers exact nearest-box queries for a
-    handful of points without array overhead that costs more than the query.
+    :meth:`WorldMap.obstacle_clearance`'s arithmetic (``np.hypot`` off a box's corner; beside
+    a face the hypotenuse is the one positive offset exactly, so that offset is taken), so its
+    minimum is the same number. Hand-written because no library answers exact nearest-box
+    queries for a handful of points without array overhead that costs more than the query.
     """
 
     def __init__(self, world: WorldMap, cell_m: float = 0.1) -> None:

@@ -141,3 +141,26 @@ def test_distance_to_polyline_tree_search_agrees_with_every_segment():
     t = np.clip(np.einsum("nmj,mj->nm", points[:, None] - a, ab) / (ab**2).sum(axis=1), 0, 1)
     brute = np.hypot(*(a + t[..., None] * ab - points[:, None]).transpose(2, 0, 1)).min(axis=1)
     np.testing.assert_allclose(distance_to_polyline(points, line), brute, atol=1e-12)
+
+
+def test_clearance_of_a_few_points_is_the_same_number_as_against_every_obstacle():
+    # A few points go through the per-cell candidate index; the general form measures every
+    # obstacle: bitwise the same, on and off faces, corners, circles, cell edges and walls.
+    rng = np.random.default_rng(7)
+    for _ in range(6):
+        obstacles = []
+        for _ in range(int(rng.integers(1, 14))):
+            x, y = rng.uniform(0.0, 2.5, 2)
+            if rng.random() < 0.5:
+                w, h = rng.uniform(0.05, 0.6, 2)
+                obstacles.append(Box(x, y, x + w, y + h))
+            else:
+                obstacles.append(Circle(x, y, rng.uniform(0.03, 0.3)))
+        world = WorldMap(2.7, 2.3, tuple(obstacles))
+        for _ in range(400):
+            k = int(rng.integers(1, 9))
+            p = np.column_stack((rng.uniform(-0.05, 2.75, k), rng.uniform(-0.05, 2.35, k)))
+            if rng.random() < 0.3:
+                p = np.round(p, 1)  # on cell edges and obstacle faces
+            every = np.minimum(world.wall_clearance(p), world.obstacle_clearance(p))
+            np.testing.assert_array_equal(world.clearance(p), every)
