@@ -1,8 +1,9 @@
 """Run scenarios headless: the public ``load`` and ``evaluate`` entry points and the metrics.
 
-``load`` returns a dm_env environment (a :class:`dm_control.composer.Environment`), usable with
-``dm_control.viewer.launch``; ``evaluate`` runs one episode without a viewer and returns the
-metrics and the time series.
+``load`` returns a dm_env environment (a
+:class:`~khepera_mj.environment.NavigationEnvironment`, a :class:`dm_control.composer.Environment`
+whose substeps run in one loop), usable with ``dm_control.viewer.launch``; ``evaluate`` runs one
+episode without a viewer and returns the metrics and the time series.
 """
 
 from __future__ import annotations
