@@ -262,7 +262,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
 def add_command(sub: argparse._SubParsersAction) -> None:
     """Registers ``bench`` on the ``khepera-mj`` subcommand parser."""
-    from khepera_mj.sweep import BACKENDS
+    from khepera_mj.study_cli import add_backend_args
 
     p = sub.add_parser(
         "bench",
@@ -290,14 +290,5 @@ def add_command(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--no-run", action="store_true", help="only the leaderboard of the rows already there"
     )
-    p.add_argument(
-        "--backend",
-        choices=BACKENDS,
-        default="process",
-        help="run the episodes in a process pool (default) or with Ray",
-    )
-    p.add_argument(
-        "--ray-address", metavar="ADDR", help="a running Ray cluster (default: a local Ray)"
-    )
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_backend_args(p)
     p.set_defaults(func=cmd_bench)

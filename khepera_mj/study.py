@@ -69,20 +69,29 @@ class Episode:
 
     def header(self) -> dict[str, Any]:
         """The parameter part of this episode's row (before the metrics)."""
-        data = self.scenario_data
-        return {
-            "study": self.study,
-            "index": self.index,
-            "key": self.key,
-            "config_sha": self.config_sha,
-            **self.params,
-            "seed": self.seed,
-            "scenario": data["name"],
-            "tracker": data["navigator"]["tracker"],
-            "avoider": data["navigator"]["avoider"],
-            "localization": data["navigator"]["localization"],
-            "friction": data["physics"]["friction"],
-        }
+        return row_header(self, self.scenario_data["name"], self.scenario_data)
+
+
+def row_header(
+    episode: Episode, scenario_name: str, scenario_data: Mapping[str, Any]
+) -> dict[str, Any]:
+    """The parameter part of a results row: the study's key, the axes' values, the seed, and
+    the scenario's name, tracker, avoider, localization and friction (from ``scenario_data``,
+    the scenario as a plain mapping)."""
+    navigator = scenario_data["navigator"]
+    return {
+        "study": episode.study,
+        "index": episode.index,
+        "key": episode.key,
+        "config_sha": episode.config_sha,
+        **episode.params,
+        "seed": episode.seed,
+        "scenario": scenario_name,
+        "tracker": navigator["tracker"],
+        "avoider": navigator["avoider"],
+        "localization": navigator["localization"],
+        "friction": scenario_data["physics"]["friction"],
+    }
 
 
 @dataclasses.dataclass(frozen=True, eq=False)

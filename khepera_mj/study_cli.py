@@ -119,6 +119,20 @@ def cmd_report(args: argparse.Namespace) -> int:
     return 0
 
 
+def add_backend_args(p: argparse.ArgumentParser) -> None:
+    """``--backend``, ``--ray-address`` and ``--quiet``: how a command runs its episodes."""
+    p.add_argument(
+        "--backend",
+        choices=BACKENDS,
+        default="process",
+        help="run the episodes in a local process pool (default) or as Ray tasks",
+    )
+    p.add_argument(
+        "--ray-address", metavar="ADDR", help="a running Ray cluster (default: a local Ray)"
+    )
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
 def add_commands(sub: argparse._SubParsersAction) -> None:
     """Registers ``sweep`` and ``report`` on the ``khepera-mj`` subcommand parser."""
     p = sub.add_parser("sweep", help="run a robustness study: every combination of its axes")
@@ -127,16 +141,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
         "--out", metavar="RESULTS.jsonl", help="results file (default: STUDY-NAME.jsonl)"
     )
     p.add_argument("--workers", type=int, metavar="N", help="parallel episodes (default: all CPUs)")
-    p.add_argument(
-        "--backend",
-        choices=BACKENDS,
-        default="process",
-        help="process: a local process pool (default); ray: Ray tasks",
-    )
-    p.add_argument(
-        "--ray-address", metavar="ADDR", help="a running Ray cluster (default: a local Ray)"
-    )
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_backend_args(p)
     p.set_defaults(func=cmd_sweep)
 
     p = sub.add_parser("report", help="summary table and figures of a study's results")

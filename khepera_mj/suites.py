@@ -30,7 +30,7 @@ from collections.abc import Mapping
 from typing import Any
 
 from khepera_mj.scenario import Scenario, apply_overrides, parse_scenario
-from khepera_mj.study import Episode, StudyError, _key_text
+from khepera_mj.study import Episode, StudyError, _key_text, row_header
 from khepera_mj.worlds import OPTIONS, GenerateError, generate_world, validate
 
 _PAIR_KINDS = ("pair", "count pair")
@@ -168,20 +168,8 @@ class GeneratedEpisode(Episode):
 
     def header(self) -> dict[str, Any]:
         """The parameter part of this episode's row (before the metrics)."""
-        t = self.template
-        return {
-            "study": self.study,
-            "index": self.index,
-            "key": self.key,
-            "config_sha": self.config_sha,
-            **self.params,
-            "seed": self.seed,
-            "scenario": f"{self.scenario_data['generate']}-s{self.scenario_data['map_seed']}",
-            "tracker": t["navigator"]["tracker"],
-            "avoider": t["navigator"]["avoider"],
-            "localization": t["navigator"]["localization"],
-            "friction": t["physics"]["friction"],
-        }
+        data = self.scenario_data
+        return row_header(self, f"{data['generate']}-s{data['map_seed']}", self.template)
 
 
 def family_episodes(study: Any) -> list[Episode]:
