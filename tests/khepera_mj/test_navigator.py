@@ -297,7 +297,8 @@ def test_a_failed_replan_is_an_event_and_leaves_the_reference_alone():
         lambda pose, reference, dt: WheelSpeeds(0.15, 0.15),
         Avoider(),
         goal_xy_m=(2.7, 1.0),
-        planner_params=PlannerParams(node_count=9, clearance_m=1.0),  # nowhere is free
+        planner_params=PlannerParams(node_count=9, clearance_m=1.0),  # nowhere is free...
+        params=NavigatorParams(replan=ReplanParams(min_clearance_m=1.0)),  # ...and no less
     )
     planned = nav.trajectory
     _, events = stand(nav, (0.85, 1.0, 0.0), no_echo(), 2 * STALL_S + 0.1)
