@@ -1366,13 +1366,15 @@ def _free_start(world: WorldMap, xy: np.ndarray, margin_m: float) -> np.ndarray 
 
 
 def _reference_like(template: ReferenceTrajectory, points: np.ndarray) -> ReferenceTrajectory:
-    """A reference through ``points`` with ``template``'s speed, acceleration and yaw-rate
-    limits (connectors, lead-ins and new routes move like the planned one)."""
+    """A reference through ``points`` with ``template``'s speed, acceleration, yaw-rate and
+    wheel-acceleration limits (connectors, lead-ins and new routes move like the planned one)."""
     return ReferenceTrajectory.from_control_points(
         points,
         speed_mps=template.speed_mps,
         max_accel_mps2=template.max_accel_mps2,
         max_yaw_rate_radps=template.max_yaw_rate_radps,
+        max_wheel_accel_mps2=template.max_wheel_accel_mps2,
+        wheel_base_m=template.wheel_base_m,
     )
 
 

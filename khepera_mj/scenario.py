@@ -68,6 +68,8 @@ class PlannerSection:
     seed: int = 0
     clearance_m: float = 0.05
     shortcut: bool = True
+    smooth: bool = True
+    sharpness_1pm2: float = 250.0
 
 
 @dataclasses.dataclass(frozen=True)
@@ -360,7 +362,7 @@ def parse_scenario(data: Mapping[str, Any], source: str = "<memory>") -> Scenari
 
 def _planner(value: Any, where: str) -> PlannerSection:
     table = _table(value, where)
-    _check_keys(table, where, ("nodes", "seed", "clearance", "shortcut"))
+    _check_keys(table, where, ("nodes", "seed", "clearance", "shortcut", "smooth", "sharpness"))
     default = PlannerSection()
     return PlannerSection(
         nodes=_integer(table.get("nodes", default.nodes), f"{where}.nodes", minimum=1),
@@ -369,6 +371,10 @@ def _planner(value: Any, where: str) -> PlannerSection:
             table.get("clearance", default.clearance_m), f"{where}.clearance", nonneg=True
         ),
         shortcut=_boolean(table.get("shortcut", default.shortcut), f"{where}.shortcut"),
+        smooth=_boolean(table.get("smooth", default.smooth), f"{where}.smooth"),
+        sharpness_1pm2=_number(
+            table.get("sharpness", default.sharpness_1pm2), f"{where}.sharpness", positive=True
+        ),
     )
 
 
@@ -568,6 +574,8 @@ _OVERRIDE_SECTIONS = {
         "seed": "seed",
         "clearance": "clearance_m",
         "shortcut": "shortcut",
+        "smooth": "smooth",
+        "sharpness": "sharpness_1pm2",
     },
     "navigator": {
         "tracker": "tracker",
@@ -656,6 +664,8 @@ def to_toml_data(scenario: Scenario) -> dict[str, Any]:
             "seed": scenario.planner.seed,
             "clearance": scenario.planner.clearance_m,
             "shortcut": scenario.planner.shortcut,
+            "smooth": scenario.planner.smooth,
+            "sharpness": scenario.planner.sharpness_1pm2,
         },
         "navigator": {
             "tracker": scenario.navigator.tracker,

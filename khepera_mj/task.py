@@ -33,6 +33,7 @@ from khepera_mj.navigator import DecisionParams, Mode, Navigator, SensorLayout
 from khepera_mj.robot import (
     IR_ANGLES_RAD,
     US_ANGLES_RAD,
+    WHEEL_BASE_M,
     WHEEL_RADIUS_M,
     KheperaIV,
 )
@@ -44,6 +45,11 @@ from planners.world import WorldMap
 CONTROL_TIMESTEP_S = 0.02
 MAX_WHEEL_SPEED_MPS = 0.8
 REFERENCE_ACCEL_MPS2 = 0.3
+# The reference's bound on each wheel's rim acceleration (m/s^2): the same 0.3 m/s^2 as its
+# linear acceleration, about a ninth of what the motors can give (robot.MODELLED_ACCELERATION_MPS2,
+# 2.74 m/s^2 from Webots' Khepera IV motor "acceleration 130.45" rad/s^2 x 0.021 m), so that the
+# tracker keeps most of the motors' authority for its corrections.
+REFERENCE_WHEEL_ACCEL_MPS2 = REFERENCE_ACCEL_MPS2
 REFERENCE_YAW_RATE_RADPS = 1.5
 
 
@@ -73,6 +79,7 @@ def planner_params(scenario: Scenario) -> PlannerParams:
         node_count=scenario.planner.nodes,
         clearance_m=scenario.planner.clearance_m,
         shortcut=scenario.planner.shortcut,
+        sharpness_1pm2=scenario.planner.sharpness_1pm2 if scenario.planner.smooth else None,
     )
 
 
@@ -86,6 +93,8 @@ def plan_reference(scenario: Scenario) -> tuple[Plan, ReferenceTrajectory]:
         speed_mps=scenario.navigator.speed_mps,
         max_accel_mps2=REFERENCE_ACCEL_MPS2,
         max_yaw_rate_radps=REFERENCE_YAW_RATE_RADPS,
+        max_wheel_accel_mps2=REFERENCE_WHEEL_ACCEL_MPS2,
+        wheel_base_m=WHEEL_BASE_M,
     )
     return result, trajectory
 

@@ -46,8 +46,9 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.interpolate import BSpline
 from scipy.spatial import cKDTree
 
-from planners.bspline import arc_length, clamped_cubic, dense_samples
+from planners.bspline import arc_length, clamped_cubic, curvature_derivative, dense_samples
 from planners.errors import NoPathError, PlanningError
+from planners.smoothing import fit_spline_control_points, smooth_corners
 from planners.trajectory import ReferenceTrajectory
 from planners.visibility import TangentPath, tangent_path
 from planners.world import WorldMap, require_free
@@ -92,6 +93,17 @@ class PlannerParams:
         control_spacing_m: control-point spacing along straight pieces (shortcut), > 0.
         max_repairs: rounds of control-point insertion allowed per spline, >= 0.
         check_step_m: arc-length step of the final collision check, in (0, 0.001].
+        sharpness_1pm2: bound on the route's sharpness |dcurvature/ds| (1/m^2), > 0, or None.
+            With shortcutting, the route is smoothed with clothoid transitions so that its
+            curvature is continuous and changes at most this fast (see
+            :mod:`planners.smoothing`); None keeps the unsmoothed hug of the optimum (its
+            curvature ramps within a few centimetres at every arc). Ignored without
+            shortcutting (the paper's route is left as the paper builds it). Default 150: at the
+            reference's 0.15 m/s cruise speed a Khepera IV (wheel base 0.1054 m) then needs at
+            most 0.0527 x 0.15^2 x 150 = 0.18 m/s^2 of wheel acceleration for the curvature
+            change, within the reference's 0.3 m/s^2 wheel bound, and the transitions (about
+            7 cm at the 0.12 m margin) fit between the two corners of a 0.1 m wall end.
+        smooth_knot_spacing_m: knot spacing of the smoothed route's B-spline (m), > 0.
     """
 
     node_count: int = 9
@@ -105,6 +117,8 @@ class PlannerParams:
     control_spacing_m: float = 0.1
     max_repairs: int = 12
     check_step_m: float = 0.001
+    sharpness_1pm2: float | None = 250.0
+    smooth_knot_spacing_m: float = 0.01
 
     def __post_init__(self) -> None:
         _check_int("node_count", self.node_count, 1)
@@ -118,7 +132,15 @@ class PlannerParams:
         _check_int("max_repairs", self.max_repairs, 0)
         if not isinstance(self.shortcut, bool):
             raise ValueError(f"shortcut must be a bool, got {self.shortcut!r}")
-        for name in ("robot_radius_m", "hug_slack_m", "control_spacing_m"):
+        if self.sharpness_1pm2 is not None:
+            c = self.sharpness_1pm2
+            ok = not isinstance(c, bool) and isinstance(c, (int, float, np.integer, np.floating))
+            if not (ok and math.isfinite(float(c)) and float(c) > 0.0):
+                raise ValueError(
+                    f"sharpness_1pm2 must be a finite number > 0 (1/m^2) or None, got {c!r}"
+                )
+            object.__setattr__(self, "sharpness_1pm2", float(c))
+        for name in ("robot_radius_m", "hug_slack_m", "control_spacing_m", "smooth_knot_spacing_m"):
             object.__setattr__(self, name, _check_float(name, getattr(self, name), positive=True))
         object.__setattr__(
             self, "clearance_m", _check_float("clearance_m", self.clearance_m, positive=False)
@@ -135,10 +157,13 @@ class PlannerParams:
         return self.robot_radius_m + self.clearance_m
 
     def scaled(self, factor: float) -> PlannerParams:
-        """These settings with every length but ``check_step_m`` multiplied by ``factor``."""
+        """These settings with every length but ``check_step_m`` multiplied by ``factor`` (and
+        the sharpness, 1/m^2, divided by its square)."""
         f = float(factor)
+        sharp = None if self.sharpness_1pm2 is None else self.sharpness_1pm2 / (f * f)
         return replace(
             self,
+            sharpness_1pm2=sharp,
             **{
                 fl.name: getattr(self, fl.name) * f
                 for fl in fields(self)
@@ -185,8 +210,11 @@ class Plan:
         optimal_path: (P, 2) polyline of that shortest path (arcs sampled every 5 degrees).
         ratio: length_m / optimal_length_m.
         min_clearance_m: smallest clearance of the final spline on the check samples (m).
-        method: "paper", "visibility" (shortcut to the hugged shortest path) or
-            "roadmap-shortcut" (Dijkstra route pulled taut).
+        max_sharpness_1pm2: largest |dcurvature/ds| of the final spline on the check samples
+            (1/m^2).
+        method: "paper", "smoothed" (shortcut to the shortest path with clothoid corners),
+            "visibility" (shortcut to the hugged shortest path) or "roadmap-shortcut" (Dijkstra
+            route pulled taut).
         notes: what was done (node counts raised, shortcut, repairs, ...).
         params: the settings used.
         start_xy, goal_xy: end points (m).
@@ -203,6 +231,7 @@ class Plan:
     optimal_path: NDArray[np.float64]
     ratio: float
     min_clearance_m: float
+    max_sharpness_1pm2: float
     method: str
     notes: tuple[str, ...]
     params: PlannerParams
@@ -233,10 +262,18 @@ class Plan:
         max_accel_mps2: float = 0.5,
         max_yaw_rate_radps: float = 3.0,
         samples_per_m: int = 200,
+        max_wheel_accel_mps2: float | None = None,
+        wheel_base_m: float | None = None,
     ) -> ReferenceTrajectory:
         """The reference trajectory along the final spline (see ReferenceTrajectory)."""
         return ReferenceTrajectory.from_control_points(
-            self.control_points, speed_mps, max_accel_mps2, max_yaw_rate_radps, samples_per_m
+            self.control_points,
+            speed_mps,
+            max_accel_mps2,
+            max_yaw_rate_radps,
+            samples_per_m,
+            max_wheel_accel_mps2,
+            wheel_base_m,
         )
 
 
@@ -327,6 +364,7 @@ class _Fit:
     rounds: int
     inserted: int
     min_clearance_m: float
+    check_u: NDArray[np.float64]  # the parameters of the dense check's samples
 
 
 def _fit_spline(
@@ -341,7 +379,7 @@ def _fit_spline(
         clr = world.clearance(pts)
         bad = clr < margin - _CHECK_TOL_M
         if not bad.any():
-            return _Fit(cp, spline, rounds, len(cp) - start_count, float(clr.min()))
+            return _Fit(cp, spline, rounds, len(cp) - start_count, float(clr.min()), u)
         if rounds == params.max_repairs:
             return None
         # Span i of a uniform clamped cubic is shaped by control points i..i+3: halve the three
@@ -354,6 +392,68 @@ def _fit_spline(
         where = np.flatnonzero(mark)
         cp = np.insert(cp, where + 1, 0.5 * (cp[where] + cp[where + 1]), axis=0)
     return None  # pragma: no cover
+
+
+# The smoothed route is built at this fraction of the sharpness bound: the cubic B-spline that
+# stores it overshoots its clothoids' sharpness where a clothoid meets a line or an arc (measured
+# 12-25 % with 1 cm knots on the built-in and benchmark maps).
+_SHARPNESS_DESIGN = 0.75
+
+
+def _smoothed_fit(
+    world: WorldMap, optimum: TangentPath, margin: float, params: PlannerParams, notes: list[str]
+) -> tuple[_Fit, NDArray] | None:
+    """The optimum with clothoid corners (:mod:`planners.smoothing`) as a checked B-spline.
+
+    The discs are grown by a tenth of ``hug_slack_m`` first, so the spline's tiny deviation
+    from the clothoid route cannot cost clearance; if it still does, that safety is doubled,
+    and if the spline's sharpness exceeds the bound the route is rebuilt at 0.8 times its
+    sharpness (two retries in all). None (with a note) when no attempt passes.
+    """
+    bound = float(params.sharpness_1pm2)
+    design = _SHARPNESS_DESIGN * bound
+    safety = 0.1 * params.hug_slack_m
+    for _ in range(3):
+        route = smooth_corners(optimum, design, safety)
+        if route is None:
+            notes.append(
+                f"smoothing: clothoid transitions of sharpness {design:.1f} 1/m^2 do not fit "
+                f"between the corners (or the start/goal); route left unsmoothed"
+            )
+            return None
+        spirals = [p.length_m for p in route.pieces if p.sharpness_1pm2 != 0.0]
+        spacing = min([params.smooth_knot_spacing_m, *(length / 3.0 for length in spirals)])
+        cp = fit_spline_control_points(route, spacing)
+        spline = clamped_cubic(cp)
+        u, pts = dense_samples(spline, params.check_step_m)
+        clr = world.clearance(pts)
+        sharp = float(np.abs(curvature_derivative(spline, u)).max())
+        if clr.min() < margin - _CHECK_TOL_M:
+            notes.append(
+                f"smoothing: spline {margin - clr.min():.2e} m inside the margin with safety "
+                f"{safety * 1e3:.2f} mm; doubled"
+            )
+            safety *= 2.0
+            continue
+        if sharp > bound:
+            notes.append(
+                f"smoothing: spline sharpness {sharp:.1f} > {bound:.1f} 1/m^2 when built at "
+                f"{design:.1f}; rebuilt at 0.8 x"
+            )
+            design *= 0.8
+            continue
+        corners = sum(1 for p in route.pieces if p.curvature0_1pm == 0.0 and p.sharpness_1pm2)
+        merged = sum(1 for p in optimum.pieces if p[0] == "arc") - corners
+        notes.append(
+            f"smoothing: clothoid corners of sharpness {design:.1f} 1/m^2 (bound {bound:.1f}), "
+            f"discs grown by {safety * 1e3:.2f} mm"
+            + (f", {merged} corner pairs merged" if merged > 0 else "")
+            + f"; {len(cp)} control points {spacing * 1e3:.1f} mm of arc apart"
+        )
+        fit = _Fit(cp, spline, 0, 0, float(clr.min()), u)
+        return fit, route.dense(params.control_spacing_m)[1]
+    notes.append("smoothing: no attempt passed the clearance and sharpness checks; unsmoothed")
+    return None
 
 
 def _at_least_four(points: NDArray) -> NDArray:
@@ -500,7 +600,12 @@ def plan(
     fit: _Fit | None = None
     method = ""
     waypoints = np.empty((0, 2))
-    if params.shortcut:
+    if params.shortcut and params.sharpness_1pm2 is not None:
+        smoothed = _smoothed_fit(world, optimum, margin, params, notes)
+        if smoothed is not None:
+            fit, waypoints = smoothed
+            method = "smoothed"
+    if params.shortcut and fit is None:
         room = float(world.clearance(np.vstack([start, goal])).min()) - margin
         slacks = (params.hug_slack_m, params.hug_slack_m / 3.0, params.hug_slack_m / 10.0)
         # Cheap first: the optimum's own discs grown by the slack; else the exact optimum of
@@ -564,6 +669,7 @@ def plan(
     if fit.rounds:
         notes.append(f"spline repaired: {fit.rounds} rounds inserted {fit.inserted} control points")
     length = arc_length(fit.spline)
+    max_sharpness = float(np.abs(curvature_derivative(fit.spline, fit.check_u)).max())
     notes.append(
         f"final spline: {len(fit.control_points)} control points, length {length:.4f} m, "
         f"min clearance {fit.min_clearance_m:.4f} m (margin {margin:.3f} m) on "
@@ -585,6 +691,7 @@ def plan(
         optimal_length_m=optimum.length_m,
         ratio=length / optimum.length_m,
         min_clearance_m=fit.min_clearance_m,
+        max_sharpness_1pm2=max_sharpness,
         method=method,
         notes=tuple(notes),
         params=params,

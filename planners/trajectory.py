@@ -3,7 +3,10 @@
 The clamped cubic B-spline of the control points is re-parametrised by arc length ``s`` (m). A
 speed profile ``v(s)`` starts at 0, rises to ``speed_mps`` with acceleration at most
 ``max_accel_mps2``, is lowered wherever ``|curvature| * v`` would exceed ``max_yaw_rate_radps``,
-and comes back to 0 at the goal (forward and backward passes). Between grid points the
+and comes back to 0 at the goal (forward and backward passes). With ``max_wheel_accel_mps2``
+and ``wheel_base_m`` given, each wheel's acceleration ``dv/dt (1 -+ b kappa / 2) -+ (b / 2) v^2
+dkappa/ds`` is bounded too: the speed is capped where the curvature changes fast (sharpness) and
+the passes' acceleration is lowered where the curvature is high. Between grid points the
 acceleration is constant, so ``v^2`` is linear in ``s`` and the time law ``t(s)`` is exact for
 that profile. A sample gives the reference posture ``(x_r, y_r, a_r)`` with
 ``a_r = atan2(y', x')`` (eq. 8), ``v_r``, ``w_r = v_r * curvature`` (eq. 7) and the time
@@ -122,6 +125,9 @@ class ReferenceTrajectory:
         max_accel_mps2: bound on |dv/dt| (m/s^2), > 0.
         max_yaw_rate_radps: bound on |w| = |v * curvature| (rad/s), > 0.
         samples_per_m: density of the arc-length and speed-profile tables (1/m), >= 10.
+        max_wheel_accel_mps2: bound on each wheel's rim acceleration (m/s^2), > 0, or None
+            (not bounded beyond ``max_accel_mps2``). Needs ``wheel_base_m``.
+        wheel_base_m: distance between the wheels (m), > 0, or None.
     """
 
     control_points: NDArray[np.float64]
@@ -129,6 +135,8 @@ class ReferenceTrajectory:
     max_accel_mps2: float = 0.5
     max_yaw_rate_radps: float = 3.0
     samples_per_m: int = 200
+    max_wheel_accel_mps2: float | None = None
+    wheel_base_m: float | None = None
     _spline: BSpline = field(init=False, repr=False)
     _u_of_s: CubicHermiteSpline = field(init=False, repr=False)
     _s: NDArray[np.float64] = field(init=False, repr=False)
@@ -147,6 +155,8 @@ class ReferenceTrajectory:
         max_accel_mps2: float = 0.5,
         max_yaw_rate_radps: float = 3.0,
         samples_per_m: int = 200,
+        max_wheel_accel_mps2: float | None = None,
+        wheel_base_m: float | None = None,
     ) -> ReferenceTrajectory:
         """Build the trajectory of the clamped cubic B-spline of ``control_points``.
 
@@ -156,6 +166,8 @@ class ReferenceTrajectory:
             max_accel_mps2: acceleration bound (m/s^2).
             max_yaw_rate_radps: turning-rate bound (rad/s).
             samples_per_m: table density (samples per metre of path), >= 10.
+            max_wheel_accel_mps2: bound on each wheel's acceleration (m/s^2), or None.
+            wheel_base_m: distance between the wheels (m); needed with the wheel bound.
 
         Raises:
             ValueError: a parameter is out of range, or the curve has a zero-speed point (cusp).
@@ -166,6 +178,8 @@ class ReferenceTrajectory:
             max_accel_mps2,
             max_yaw_rate_radps,
             samples_per_m,
+            max_wheel_accel_mps2,
+            wheel_base_m,
         )
 
     def __post_init__(self) -> None:
@@ -177,6 +191,18 @@ class ReferenceTrajectory:
             "max_yaw_rate_radps",
             _positive("max_yaw_rate_radps", self.max_yaw_rate_radps, "rad/s"),
         )
+        if (self.max_wheel_accel_mps2 is None) != (self.wheel_base_m is None):
+            raise ValueError(
+                "max_wheel_accel_mps2 and wheel_base_m must be given together (m/s^2, m), got "
+                f"{self.max_wheel_accel_mps2!r} and {self.wheel_base_m!r}"
+            )
+        if self.max_wheel_accel_mps2 is not None:
+            set_(
+                self,
+                "max_wheel_accel_mps2",
+                _positive("max_wheel_accel_mps2", self.max_wheel_accel_mps2, "m/s^2"),
+            )
+            set_(self, "wheel_base_m", _positive("wheel_base_m", self.wheel_base_m, "m"))
         spm = self.samples_per_m
         if isinstance(spm, bool) or not isinstance(spm, (int, np.integer)) or spm < 10:
             raise ValueError(f"samples_per_m must be an int >= 10 (1/m), got {spm!r}")
@@ -212,26 +238,18 @@ class ReferenceTrajectory:
         # Speed profile on a uniform arc-length grid.
         m = max(2, math.ceil(length * spm))
         s = np.linspace(0.0, length, m + 1)
-        kappa = np.abs(self._geometry(s)[3])
+        geometry = self._geometry(s)
+        kappa = np.abs(geometry[3])
         with np.errstate(divide="ignore"):
             lim = np.minimum(self.speed_mps, self.max_yaw_rate_radps / kappa)
-        # Each node's cap also covers its two neighbours, so v stays under the limit between
-        # grid points (v is monotone on each interval).
-        cap = np.minimum(lim, np.minimum(np.r_[lim[0], lim[:-1]], np.r_[lim[1:], lim[-1]]))
         ds = length / m
-        step = 2.0 * self.max_accel_mps2 * ds
-        k = np.arange(m + 1, dtype=np.float64)
-        # Forward pass v_k^2 = min(cap_k^2, v_{k-1}^2 + 2 a ds) with v_0 = 0, written as a
-        # running minimum; backward pass likewise with v_m = 0.
-        b = cap**2 - step * k
-        b[0] = 0.0
-        w_fwd = step * k + np.minimum.accumulate(b)
-        f = w_fwd + step * k
-        f[-1] = step * k[-1]
-        w = np.minimum(w_fwd, np.minimum.accumulate(f[::-1])[::-1] - step * k)
-        w = np.clip(w, 0.0, None)
-        w[0] = 0.0
-        w[-1] = 0.0
+        if self.max_wheel_accel_mps2 is None:
+            # Each node's cap also covers its two neighbours, so v stays under the limit
+            # between grid points (v is monotone on each interval).
+            cap = np.minimum(lim, np.minimum(np.r_[lim[0], lim[:-1]], np.r_[lim[1:], lim[-1]]))
+            w = _passes_constant(cap, self.max_accel_mps2, ds)
+        else:
+            w = self._passes_wheels(s, lim, ds)
         v = np.sqrt(w)
         a = np.diff(w) / (2.0 * ds)
         vsum = v[:-1] + v[1:]
@@ -243,6 +261,44 @@ class ReferenceTrajectory:
         xy = spline(np.clip(self._u_of_s(s), 0.0, 1.0))
         xy.setflags(write=False)
         set_(self, "_xy", xy)
+
+    def _passes_wheels(
+        self, s: NDArray[np.float64], lim: NDArray[np.float64], ds: float
+    ) -> NDArray[np.float64]:
+        """v^2 on the grid ``s`` with the wheel-acceleration bound (forward, backward pass).
+
+        On each interval the acceleration is constant; the bound is taken with the interval's
+        largest |curvature| and |dcurvature/ds| (from four sub-samples) and its larger end
+        speed, so each wheel's acceleration ``|a| (1 + b K / 2) + (b / 2) v^2 K'`` stays under
+        ``max_wheel_accel_mps2`` everywhere, not only at grid points.
+        """
+        m = len(s) - 1
+        fine = np.linspace(0.0, float(s[-1]), 4 * m + 1)
+        _, _, _, k_f, dk_f = self._geometry(fine)
+        k_int = np.abs(k_f[:-1]).reshape(m, 4).max(axis=1)
+        k_int = np.maximum(k_int, np.abs(k_f[4::4]))
+        dk_int = np.abs(dk_f[:-1]).reshape(m, 4).max(axis=1)
+        dk_int = np.maximum(dk_int, np.abs(dk_f[4::4]))
+        half = 0.5 * float(self.wheel_base_m)
+        wheel = float(self.max_wheel_accel_mps2)
+        with np.errstate(divide="ignore"):
+            w_int = np.minimum((self.max_yaw_rate_radps / k_int) ** 2, wheel / (half * dk_int))
+        w_cap = np.minimum(lim**2, np.minimum(np.r_[w_int[0], w_int], np.r_[w_int, w_int[-1]]))
+        cap = w_cap.tolist()
+        hk = (half * dk_int).tolist()
+        # a <= (A - h w K') / (1 + h K + 2 ds h K') from |a| (1 + h K) + h (w + 2 ds a) K' <= A.
+        den = (1.0 + half * k_int + 2.0 * ds * half * dk_int).tolist()
+        lin = self.max_accel_mps2
+        w = [0.0] * (m + 1)
+        for k in range(m):
+            a = min(lin, max((wheel - hk[k] * w[k]) / den[k], 0.0))
+            w[k + 1] = min(cap[k + 1], w[k] + 2.0 * ds * a)
+        w[m] = 0.0
+        for k in range(m - 1, -1, -1):
+            b = min(lin, max((wheel - hk[k] * w[k + 1]) / den[k], 0.0))
+            w[k] = min(w[k], w[k + 1] + 2.0 * ds * b)
+        w[0] = 0.0
+        return np.array(w)
 
     # ------------------------------------------------------------------ properties
     @property
@@ -411,3 +467,23 @@ class ReferenceTrajectory:
 
 def _squared_distance(p: tuple[float, float], q: NDArray[np.float64]) -> float:
     return (p[0] - float(q[0])) ** 2 + (p[1] - float(q[1])) ** 2
+
+
+def _passes_constant(cap: NDArray[np.float64], accel: float, ds: float) -> NDArray[np.float64]:
+    """v^2 on a uniform grid (step ``ds``) under the speed caps ``cap`` with |dv/dt| <= accel,
+    from rest to rest."""
+    m = len(cap) - 1
+    step = 2.0 * accel * ds
+    k = np.arange(m + 1, dtype=np.float64)
+    # Forward pass v_k^2 = min(cap_k^2, v_{k-1}^2 + 2 a ds) with v_0 = 0, written as a
+    # running minimum; backward pass likewise with v_m = 0.
+    b = cap**2 - step * k
+    b[0] = 0.0
+    w_fwd = step * k + np.minimum.accumulate(b)
+    f = w_fwd + step * k
+    f[-1] = step * k[-1]
+    w = np.minimum(w_fwd, np.minimum.accumulate(f[::-1])[::-1] - step * k)
+    w = np.clip(w, 0.0, None)
+    w[0] = 0.0
+    w[-1] = 0.0
+    return w
