@@ -1,6 +1,7 @@
 """Figures like the paper's, drawn with matplotlib (Agg backend, PNG files).
 
-- :func:`plot_plan`: the off-line phase (Figs. 4-8): nodes, edge control points, roadmap, route.
+- :func:`plot_plan`: the off-line phase (Figs. 4-8): nodes, edge control points, roadmap, route,
+  and the route's curvature against arc length in a panel below.
 - :func:`plot_episode`: trajectory over the reference with obstacles and avoidance segments
   (Figs. 27-43), tracking errors x_e, y_e, a_e (Figs. 15, 18) and wheel speeds (Figs. 16, 19).
 """
@@ -76,8 +77,11 @@ def plot_plan(scenario: Scenario, plan, trajectory, path: str | Path) -> Path:
         trajectory: The :class:`planners.trajectory.ReferenceTrajectory` built from it.
         path: Output PNG path.
     """
-    fig, ax = plt.subplots(figsize=(7, 7))
+    fig = plt.figure(figsize=(7, 8.6))
+    grid = fig.add_gridspec(2, 1, height_ratios=(7.0, 1.6), hspace=0.28)
+    ax = fig.add_subplot(grid[0])
     draw_world(ax, scenario, unexpected=False)
+    draw_curvature(fig.add_subplot(grid[1]), plan, trajectory)
     for edge in plan.edges:
         pts = _edge_curve(edge)
         ax.plot(pts[:, 0], pts[:, 1], color="0.6", lw=0.8, zorder=1)
@@ -96,7 +100,7 @@ def plot_plan(scenario: Scenario, plan, trajectory, path: str | Path) -> Path:
         "s",
         mfc="none",
         color="tab:green",
-        ms=5,
+        ms=5 if len(cps) <= 150 else 1.5,  # a smoothed route has one every centimetre or so
         label=f"{len(cps)} control points",
         zorder=5,
     )
@@ -106,6 +110,26 @@ def plot_plan(scenario: Scenario, plan, trajectory, path: str | Path) -> Path:
     )
     ax.legend(loc="upper right", fontsize=8)
     return _save(fig, path)
+
+
+def draw_curvature(ax, plan, trajectory, step_m: float = 0.002) -> None:
+    """The route's signed curvature against arc length (a small panel under the plan), so a
+    reader sees where it is continuous; the title gives the largest sharpness |dkappa/ds| on
+    the planner's 1 mm check samples and the bound it was planned for."""
+    s = np.linspace(0.0, trajectory.length_m, max(2, int(trajectory.length_m / step_m)) + 1)
+    kappa = [trajectory.sample_at_arclength(float(v)).curvature_1pm for v in s]
+    ax.plot(s, kappa, color="tab:red", lw=1.0)
+    ax.axhline(0.0, color="0.6", lw=0.6)
+    bound = plan.params.sharpness_1pm2 if plan.method == "smoothed" else None
+    limit = f" (bound {bound:.0f})" if bound is not None else " (not smoothed)"
+    ax.set_title(
+        f"curvature along the route: max |dk/ds| {plan.max_sharpness_1pm2:.0f} 1/m^2{limit}",
+        fontsize=9,
+    )
+    ax.set_xlabel("arc length s (m)")
+    ax.set_ylabel("curvature (1/m)")
+    ax.set_xlim(0.0, trajectory.length_m)
+    ax.grid(alpha=0.3)
 
 
 def _edge_curve(edge) -> np.ndarray:

@@ -176,3 +176,39 @@ def test_validation():
         ReferenceTrajectory.from_control_points(S_CURVE[:3], 0.1)
     with pytest.raises(ValueError, match="cusp"):
         ReferenceTrajectory.from_control_points([[0, 0], [0, 0], [1, 0], [2, 0]], 0.1)
+
+
+HALF_TRACK = 0.0527  # m, half the Khepera IV wheel base used below
+
+
+def _wheel_accelerations(tr: ReferenceTrajectory, dt: float = 0.001) -> np.ndarray:
+    """Finite-difference accelerations (m/s^2) of the two wheel speeds v -+ (b/2) w."""
+    t = np.arange(0.0, tr.duration_s, dt)
+    samples = [tr.sample(float(x)) for x in t]
+    wheels = np.array([(s.v_mps - HALF_TRACK * s.w_radps, s.v_mps + HALF_TRACK * s.w_radps)
+                       for s in samples])  # fmt: skip
+    return np.diff(wheels, axis=0) / dt
+
+
+@pytest.mark.parametrize("bound", [0.25, 0.1])
+def test_wheel_acceleration_bound_holds_along_the_whole_reference(bound):
+    # The S-curve's curvature changes fast enough that at 0.3 m/s the wheel bound binds.
+    kw = dict(speed_mps=0.3, max_accel_mps2=0.4, max_yaw_rate_radps=3.0)
+    free = ReferenceTrajectory.from_control_points(S_CURVE, **kw)
+    tied = ReferenceTrajectory.from_control_points(
+        S_CURVE, **kw, max_wheel_accel_mps2=bound, wheel_base_m=2 * HALF_TRACK
+    )
+    assert np.abs(_wheel_accelerations(free)).max() > 1.5 * bound  # the bound does something
+    acc = np.abs(_wheel_accelerations(tied))
+    assert acc.max() <= bound * 1.02  # finite differences over 1 ms
+    assert tied.duration_s > free.duration_s
+    assert tied.length_m == free.length_m
+
+
+def test_wheel_bound_needs_the_wheel_base():
+    with pytest.raises(ValueError, match="given together"):
+        ReferenceTrajectory.from_control_points(S_CURVE, 0.2, max_wheel_accel_mps2=0.3)
+    with pytest.raises(ValueError, match="max_wheel_accel_mps2"):
+        ReferenceTrajectory.from_control_points(
+            S_CURVE, 0.2, max_wheel_accel_mps2=-1.0, wheel_base_m=0.1
+        )
