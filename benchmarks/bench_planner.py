@@ -1,8 +1,11 @@
 """Planner benchmark: planning time and length ratio to the exact optimum, per map.
 
 Maps (fixed seeds): open clutter (20 boxes and circles in 4 m x 4 m), 7 x 7 grid mazes with
-0.5 m corridors (perfect and with loops), and the paper-like 4 m x 4 m maze. Each map is planned
-with ``repeats`` planner seeds, with and without shortcutting, default parameters otherwise.
+0.5 m corridors (perfect and with loops), the paper-like 4 m x 4 m maze and the built-in
+scenarios' known maps. Each map is planned with ``repeats`` planner seeds, with and without
+shortcutting, default parameters otherwise. For the smoothed default route the rows also give
+the largest sharpness |dkappa/ds| on the planner's 1 mm check samples, the largest curvature jump
+between consecutive 1 mm samples, and the smallest clearance above the margin.
 
 Run: ``python benchmarks/bench_planner.py`` (from the repository root). ``run()`` returns the rows
 as dicts for an all-benchmarks runner.
@@ -21,6 +24,7 @@ if __package__ in (None, ""):
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from planners import PlannerParams, plan
+from planners.bspline import curvature, dense_samples
 from planners.maps import MapCase, grid_maze, paper_like_maze, random_clutter
 
 
@@ -36,18 +40,37 @@ def benchmark_maps() -> list[MapCase]:
     return cases
 
 
-def run(repeats: int = 7) -> list[dict]:
+def builtin_maps() -> list[MapCase]:
+    """The built-in scenarios' known maps, start and goal (paper-s1..s4 share one maze)."""
+    from khepera_mj.scenario import builtin_names, load_scenario
+
+    cases, seen = [], set()
+    for name in sorted(builtin_names()):
+        sc = load_scenario(name)
+        key = (sc.known_map, tuple(sc.start_pose[:2]), tuple(sc.goal_xy_m))
+        if key in seen:
+            continue
+        seen.add(key)
+        cases.append(MapCase(name, sc.known_map, tuple(sc.start_pose[:2]), tuple(sc.goal_xy_m)))
+    return cases
+
+
+def run(repeats: int = 7, builtins: bool = True) -> list[dict]:
     """Plan every benchmark map ``repeats`` times per setting; one row per (map, shortcut).
 
     Row keys: map, obstacles, shortcut, median_ms, max_ms, median_ratio, max_ratio, nodes
-    (median final random-node count), control_points (median), methods (set as a string).
+    (median final random-node count), control_points (median), methods (set as a string),
+    max_sharpness (1/m^2), max_jump (largest curvature change between 1 mm samples, 1/m),
+    min_excess_m (smallest clearance minus the margin, m).
     """
     rows = []
-    for case in benchmark_maps():
+    cases = benchmark_maps() + (builtin_maps() if builtins else [])
+    for case in cases:
         for shortcut in (True, False):
             params = PlannerParams(shortcut=shortcut)
             plan(case.world, case.start_xy, case.goal_xy, params, np.random.default_rng(999))
             times, ratios, nodes, cps, methods = [], [], [], [], set()
+            sharp, jump, excess = [], [], []
             for seed in range(repeats):
                 rng = np.random.default_rng(seed)
                 t0 = time.perf_counter()
@@ -57,6 +80,10 @@ def run(repeats: int = 7) -> list[dict]:
                 nodes.append(len(result.nodes) - 2)
                 cps.append(len(result.control_points))
                 methods.add(result.method)
+                sharp.append(result.max_sharpness_1pm2)
+                excess.append(result.min_clearance_m - params.margin_m)
+                u, _ = dense_samples(result.spline(), 0.001)
+                jump.append(float(np.abs(np.diff(curvature(result.spline(), u))).max()))
             rows.append(
                 {
                     "map": case.name,
@@ -69,6 +96,9 @@ def run(repeats: int = 7) -> list[dict]:
                     "nodes": int(statistics.median(nodes)),
                     "control_points": int(statistics.median(cps)),
                     "methods": ",".join(sorted(methods)),
+                    "max_sharpness": max(sharp),
+                    "max_jump": max(jump),
+                    "min_excess_m": min(excess),
                 }
             )
     return rows
@@ -78,14 +108,17 @@ def format_table(rows: list[dict]) -> str:
     """The rows as a fixed-width text table."""
     head = (
         f"{'map':<14}{'obst':>5}{'shortcut':>9}{'med ms':>8}{'max ms':>8}"
-        f"{'med ratio':>10}{'max ratio':>10}{'nodes':>7}{'ctrl':>6}  method"
+        f"{'med ratio':>10}{'max ratio':>10}{'nodes':>7}{'ctrl':>6}{'dk/ds':>7}{'jump':>7}"
+        f"{'excess':>8}  method"
     )
     lines = [head, "-" * len(head)]
     for r in rows:
         lines.append(
             f"{r['map']:<14}{r['obstacles']:>5}{'on' if r['shortcut'] else 'off':>9}"
             f"{r['median_ms']:>8.1f}{r['max_ms']:>8.1f}{r['median_ratio']:>10.4f}"
-            f"{r['max_ratio']:>10.4f}{r['nodes']:>7}{r['control_points']:>6}  {r['methods']}"
+            f"{r['max_ratio']:>10.4f}{r['nodes']:>7}{r['control_points']:>6}"
+            f"{r['max_sharpness']:>7.0f}{r['max_jump']:>7.3f}{1e3 * r['min_excess_m']:>6.2f}mm"
+            f"  {r['methods']}"
         )
     return "\n".join(lines)
 

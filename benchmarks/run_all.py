@@ -155,12 +155,28 @@ def planner_rows() -> list[dict]:
     slow = max(twenty, key=lambda r: r["median_ms"])
     clutter = max((r for r in on if r["map"].startswith("clutter")), key=lambda r: r["median_ms"])
     slowest = max(on, key=lambda r: r["median_ms"])
+    bound = bench_planner.PlannerParams().sharpness_1pm2
+    sharpest = max(on, key=lambda r: r["max_sharpness"])
+    jumpiest = max(on, key=lambda r: r["max_jump"])
+    tightest = min(on, key=lambda r: r["min_excess_m"])
+    smoothed = sum(r["methods"] == "smoothed" for r in on)
     return [
+        _row(
+            "smoothed route: sharpness / bound",
+            f"{sharpest['max_sharpness'] / bound:.3f}",
+            "<= 1",
+            sharpest["max_sharpness"] <= bound and smoothed == len(on),
+            f"largest |dk/ds| {sharpest['max_sharpness']:.0f} 1/m^2 ({sharpest['map']}), bound "
+            f"{bound:.0f}; {smoothed} of {len(on)} maps smoothed on every seed; largest "
+            f"curvature jump on 1 mm samples {jumpiest['max_jump']:.3f} 1/m (bound x 1 mm = "
+            f"{bound * 1e-3:.3f}); clearance at least {1e3 * tightest['min_excess_m']:.2f} mm "
+            "above the margin",
+        ),
         _row(
             "planned length / visibility optimum",
             f"{worst['max_ratio']:.4f}",
-            "<= 1.05",
-            worst["max_ratio"] <= 1.05,
+            "<= 1.01",
+            worst["max_ratio"] <= 1.01,
             f"worst of {len(on)} maps x seeds, defaults (shortcut on): {worst['map']}; "
             f"shortcut off: {worst_off['max_ratio']:.3f} ({worst_off['map']})",
         ),

@@ -91,6 +91,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
         f"{scenario.name}: {len(plan.nodes)} nodes, {len(plan.edges)} roadmap edges, "
         f"route of {len(plan.control_points)} control points, {plan.length_m:.3f} m "
         f"({plan.ratio:.3f} x the shortest, {plan.optimal_length_m:.3f} m), "
+        f"max sharpness {plan.max_sharpness_1pm2:.0f} 1/m^2, "
         f"{trajectory.duration_s:.1f} s at {scenario.navigator.speed_mps} m/s"
     )
     for note in plan.notes:
@@ -107,6 +108,9 @@ def cmd_plan(args: argparse.Namespace) -> int:
                 "length_m": plan.length_m,
                 "optimal_length_m": plan.optimal_length_m,
                 "ratio": plan.ratio,
+                "method": plan.method,
+                "min_clearance_m": plan.min_clearance_m,
+                "max_sharpness_1pm2": plan.max_sharpness_1pm2,
                 "duration_s": trajectory.duration_s,
                 "sampled_path": samples,
                 "notes": list(plan.notes),

@@ -27,6 +27,17 @@ under the slack, hugs the optimum from the safe side: C2, clearance >= margin, l
 about 1-2 % of optimal. If all of that fails, the Dijkstra route pulled taut by greedy node
 skipping is used, then the paper's.
 
+Smoothing (``sharpness_1pm2``, default 250 1/m^2; with shortcutting only). Before the hug above
+is tried, the exact optimum's corners are replaced by clothoid - arc - clothoid transitions
+(:mod:`planners.smoothing`) built at 3/4 of the sharpness bound, on discs grown by a tenth of
+``hug_slack_m``, and the result is interpolated by a uniform clamped cubic B-spline with a knot
+every centimetre (or a third of the shortest clothoid). That spline must pass the dense
+clearance check and have |dcurvature/ds| <= the bound on the check samples; else the safety is
+doubled or the sharpness lowered (two retries), and after that the unsmoothed hug is used (the
+notes say so). The hug's spline is C2 too, but its curvature ramps from 0 to 1/r within a few
+centimetres wherever a segment meets an arc (sharpness 3500-7300 1/m^2 on paper-s1 and three
+benchmark maps).
+
 Every final spline is sampled every ``check_step_m`` (<= 1 mm) of arc and must have clearance
 >= margin (less a 1e-9 m round-off allowance). Where it does not, control points are inserted
 next to the offending spans, which pulls the curve onto its control polygon (collision-free),
@@ -98,11 +109,13 @@ class PlannerParams:
             curvature is continuous and changes at most this fast (see
             :mod:`planners.smoothing`); None keeps the unsmoothed hug of the optimum (its
             curvature ramps within a few centimetres at every arc). Ignored without
-            shortcutting (the paper's route is left as the paper builds it). Default 150: at the
-            reference's 0.15 m/s cruise speed a Khepera IV (wheel base 0.1054 m) then needs at
-            most 0.0527 x 0.15^2 x 150 = 0.18 m/s^2 of wheel acceleration for the curvature
-            change, within the reference's 0.3 m/s^2 wheel bound, and the transitions (about
-            7 cm at the 0.12 m margin) fit between the two corners of a 0.1 m wall end.
+            shortcutting (the paper's route is left as the paper builds it). Default 250: the
+            largest sharpness a Khepera IV (wheel base 0.1054 m) can follow at the reference's
+            0.15 m/s cruise speed within the reference's 0.3 m/s^2 wheel-acceleration bound
+            (0.3 / (0.0527 x 0.15^2) = 253), so the speed profile need not slow down for it;
+            and sharp enough that the transitions fit between the two corners of a 0.05 m wall
+            end at the 0.12 m margin (at 150 they overlap there, the corners merge and the
+            grid-maze routes grow to 1.011 x the optimum).
         smooth_knot_spacing_m: knot spacing of the smoothed route's B-spline (m), > 0.
     """
 
@@ -424,6 +437,7 @@ def _smoothed_fit(
         spirals = [p.length_m for p in route.pieces if p.sharpness_1pm2 != 0.0]
         spacing = min([params.smooth_knot_spacing_m, *(length / 3.0 for length in spirals)])
         cp = fit_spline_control_points(route, spacing)
+        cp[0], cp[-1] = optimum.start_xy, optimum.goal_xy  # exactly, not to the last bit
         spline = clamped_cubic(cp)
         u, pts = dense_samples(spline, params.check_step_m)
         clr = world.clearance(pts)
