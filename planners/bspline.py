@@ -101,13 +101,21 @@ def interval_lengths(spline: BSpline, u: ArrayLike) -> NDArray[np.float64]:
     return half * (speed(spline, nodes) @ _GL_W)
 
 
+def span_grid(breaks: ArrayLike, counts: ArrayLike) -> NDArray[np.float64]:
+    """Span ``i`` of ``breaks`` cut into ``counts[i]`` equal pieces: the cut points, the last
+    break included; the same values as concatenating ``np.linspace(b[i], b[i+1], n + 1)[:-1]``
+    (computed the same way, ``k * step + start``), without a Python loop over the spans."""
+    br = np.asarray(breaks, dtype=np.float64)
+    n = np.asarray(counts, dtype=np.intp)
+    step = (br[1:] - br[:-1]) / n
+    k = (np.arange(int(n.sum())) - np.repeat(np.cumsum(n) - n, n)).astype(np.float64)
+    return np.concatenate([k * np.repeat(step, n) + np.repeat(br[:-1], n), br[-1:]])
+
+
 def span_lengths(spline: BSpline, subdivisions: int = 4) -> NDArray[np.float64]:
     """Arc length (m) of each knot span, each span split into ``subdivisions`` pieces."""
     br = breakpoints(spline)
-    grid = np.concatenate(
-        [np.linspace(br[i], br[i + 1], subdivisions + 1)[:-1] for i in range(len(br) - 1)]
-        + [br[-1:]]
-    )
+    grid = span_grid(br, np.full(len(br) - 1, subdivisions))
     pieces = interval_lengths(spline, grid)
     return pieces.reshape(len(br) - 1, subdivisions).sum(axis=1)
 
@@ -132,10 +140,7 @@ def dense_samples(
     factor = 1.25
     for _ in range(8):
         counts = np.maximum(np.ceil(factor * lengths / step_m).astype(np.intp), 1)
-        u = np.concatenate(
-            [np.linspace(br[i], br[i + 1], counts[i] + 1)[:-1] for i in range(len(br) - 1)]
-            + [br[-1:]]
-        )
+        u = span_grid(br, counts)
         pts = spline(u)
         chord = np.hypot(*np.diff(pts, axis=0).T)
         if chord.max(initial=0.0) <= step_m:

@@ -30,6 +30,7 @@ from planners.bspline import (
     curvature_derivative,
     derivatives,
     interval_lengths,
+    span_grid,
     speed,
 )
 
@@ -215,11 +216,7 @@ class ReferenceTrajectory:
         # Arc length table s(u): Gauss-Legendre on sub-intervals of each knot span.
         br = breakpoints(spline)
         coarse = interval_lengths(spline, br)
-        pieces = [
-            np.linspace(br[i], br[i + 1], max(4, math.ceil(coarse[i] * spm)) + 1)[:-1]
-            for i in range(len(br) - 1)
-        ]
-        u_tab = np.concatenate([*pieces, br[-1:]])
+        u_tab = span_grid(br, np.maximum(4, np.ceil(coarse * spm).astype(np.intp)))
         s_tab = np.concatenate([[0.0], np.cumsum(interval_lengths(spline, u_tab))])
         sp = speed(spline, u_tab)
         length = float(s_tab[-1])

@@ -104,6 +104,8 @@ def test_round_trip_through_toml_data(tmp_path):
         (lambda t: t + "\n[navigator]\nreplan = 'yes'\n", "navigator.replan"),
         (lambda t: t + "\n[physics]\nfriction = 0\n", "physics.friction"),
         (lambda t: t + "\n[planner]\nnodes = 2.5\n", "planner.nodes: expected an integer"),
+        (lambda t: t + "\n[planner]\nsharpness = 0\n", "planner.sharpness: expected a number > 0"),
+        (lambda t: t + "\n[planner]\nsmooth = 1\n", "planner.smooth"),
         (lambda t: t.replace('name = "mine"', ""), "name: missing"),
         (
             lambda t: t.replace(
@@ -154,6 +156,9 @@ def test_overrides_are_validated():
         apply_overrides(scenario, dict([parse_override("navigator.tracker=pid")]))
     with pytest.raises(ScenarioError, match=r"expected section\.key=value"):
         parse_override("navigator.speed")
+    sharp = apply_overrides(scenario, dict([parse_override("planner.sharpness=100")]))
+    assert sharp.planner.sharpness_1pm2 == 100.0 and scenario.planner.sharpness_1pm2 == 250.0
+    assert apply_overrides(scenario, {"planner.smooth": False}).planner.smooth is False
 
 
 def test_builtin_files_are_valid_toml_with_descriptions():

@@ -110,8 +110,8 @@ def test_lengths_and_ratio(paper_plan, shortcut_plan):
 )
 def test_shortcut_meets_the_ratio_target(case):
     result = plan(case.world, case.start_xy, case.goal_xy, DEFAULT, np.random.default_rng(3))
-    assert result.method == "visibility"
-    assert 1.0 <= result.ratio <= 1.05
+    assert result.method == "smoothed"
+    assert 1.0 <= result.ratio <= 1.01
 
 
 def test_same_seed_same_plan_bit_for_bit(maze):
