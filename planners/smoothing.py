@@ -340,10 +340,13 @@ def _build(start, goal, discs, c, max_rounds):
     cursor = start
     for i, (_, r, s, _) in enumerate(discs):
         d_in = lines[i][1] - lines[i][0]
-        d_in = d_in / np.hypot(*d_in)
         d_out = lines[i + 1][1] - lines[i + 1][0]
-        d_out = d_out / np.hypot(*d_out)
+        if np.hypot(*d_in) <= 1e-12 or np.hypot(*d_out) <= 1e-12:
+            return None, None
+        d_in, d_out = d_in / np.hypot(*d_in), d_out / np.hypot(*d_out)
         dth = _turn(d_in, d_out, s, turns[i])
+        if s * dth <= 0.0:
+            return None, None
         rc, lc, x_m, _, tau = _corner_geometry(r, dth, c)
         begin = lines[i][1] - x_m * d_in
         straight = float((begin - cursor) @ d_in)
@@ -368,6 +371,8 @@ def _build(start, goal, discs, c, max_rounds):
         pieces.extend(p for p in (spiral_in, arc, spiral_out) if p.length_m > 1e-12)
         cursor = finish
     d_last = lines[-1][1] - lines[-1][0]
+    if np.hypot(*d_last) <= 1e-12:
+        return None, None
     d_last = d_last / np.hypot(*d_last)
     tail = float((goal - cursor) @ d_last)
     if tail < -1e-9:
