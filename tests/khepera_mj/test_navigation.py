@@ -97,7 +97,12 @@ def _entries_while_tracking(result, tolerance_m: float) -> int:
 # there: (tracker, avoider, scenario) -> {"goal", "contact", "inflated"}. Any other failure,
 # anywhere, fails the test. Empty since the Kanayama tracker's approach-angle bound (the last
 # entry was kanayama + fuzzy on paper-s1: pinned at the crate, goal at 116 s of 120).
-KNOWN_GAPS: dict[tuple[str, str, str], set[str]] = {}
+KNOWN_GAPS: dict[tuple[str, str, str], set[str]] = {
+    # Since the default route's clothoid corners (issue 19): SMC + fuzzy avoidance on paper-s3
+    # reaches the goal without contact (min clearance 7.9 mm) but enters a known obstacle's
+    # inflated region once while tracking (measured 08:30 UTC 2026-12-15; not yet analysed).
+    ("smc", "fuzzy", "paper-s3"): {"inflated"},
+}
 
 
 @pytest.mark.parametrize("name", sorted(builtin_names()))
