@@ -74,7 +74,9 @@ class PlannerSection:
     seed: int = setting(0, low=0)
     clearance_m: float = setting(0.05, key="clearance", low=0.0)
     shortcut: bool = True
-    smooth: bool = True
+    # Off by default for now: with the clothoid corners 5 of the 30 built-in runs touch an
+    # unexpected obstacle or enter an inflated region (README, "The default route").
+    smooth: bool = False
     sharpness_1pm2: float = setting(250.0, key="sharpness", low=0.0, low_open=True)
 
 

@@ -83,8 +83,9 @@ def plan_reference(scenario: Scenario) -> tuple[Plan, ReferenceTrajectory]:
         speed_mps=scenario.navigator.speed_mps,
         max_accel_mps2=REFERENCE_ACCEL_MPS2,
         max_yaw_rate_radps=REFERENCE_YAW_RATE_RADPS,
-        max_wheel_accel_mps2=REFERENCE_WHEEL_ACCEL_MPS2,
-        wheel_base_m=WHEEL_BASE_M,
+        # The wheel bound comes with the smoothed route (a curvature step has no finite one).
+        max_wheel_accel_mps2=REFERENCE_WHEEL_ACCEL_MPS2 if scenario.planner.smooth else None,
+        wheel_base_m=WHEEL_BASE_M if scenario.planner.smooth else None,
     )
     return result, trajectory
 

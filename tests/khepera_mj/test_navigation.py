@@ -69,16 +69,7 @@ def _entries_while_tracking(result, tolerance_m: float) -> int:
 # there: (tracker, avoider, scenario) -> {"goal", "contact", "inflated"}. Any other failure,
 # anywhere, fails the test. Empty since the Kanayama tracker's approach-angle bound (the last
 # entry was kanayama + fuzzy on paper-s1: pinned at the crate, goal at 116 s of 120).
-KNOWN_GAPS: dict[tuple[str, str, str], set[str]] = {
-    # Since the default route's clothoid corners (issue 19), on paper-s3 with the fuzzy avoider
-    # the robot reaches the goal without contact but enters a known obstacle's inflated region
-    # while tracking: SMC once (min clearance 7.9 mm), the fuzzy tracker twice (10.8 mm)
-    # (measured 08:30-08:35 UTC 2026-12-15; not yet analysed. The smoothed route keeps 1 mm
-    # beyond the margin where the unsmoothed hug kept up to 10 mm, which leaves the tracking
-    # transient after an avoidance less room; growing the discs more costs length).
-    ("smc", "fuzzy", "paper-s3"): {"inflated"},
-    ("fuzzy", "fuzzy", "paper-s3"): {"inflated"},
-}
+KNOWN_GAPS: dict[tuple[str, str, str], set[str]] = {}
 
 
 @pytest.mark.parametrize("name", sorted(builtin_names()))

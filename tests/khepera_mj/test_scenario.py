@@ -158,7 +158,7 @@ def test_overrides_are_validated():
         parse_override("navigator.speed")
     sharp = apply_overrides(scenario, dict([parse_override("planner.sharpness=100")]))
     assert sharp.planner.sharpness_1pm2 == 100.0 and scenario.planner.sharpness_1pm2 == 250.0
-    assert apply_overrides(scenario, {"planner.smooth": False}).planner.smooth is False
+    assert apply_overrides(scenario, {"planner.smooth": True}).planner.smooth is True
 
 
 def test_builtin_files_are_valid_toml_with_descriptions():
