@@ -303,6 +303,8 @@ class FuzzyWallFollower:
     """Table II contour-follower; keeps the followed side between ``reset()`` calls.
 
     Attributes:
+        exit_rule: ``"path-regained"``: a contour follower hands back only once the robot is
+            back on the path beyond the obstacle, as Bug2 does (read by the decision module).
         params: The ``WallFollowerParams``.
         system: The ``SugenoSystem`` of Table II.
         side: The followed side, +1 left, -1 right, 0 before one is chosen.

@@ -24,6 +24,7 @@ from typing import Any
 from khepera_mj import fields
 from khepera_mj.errors import UserInputError
 from khepera_mj.fields import setting
+from khepera_mj.geometry import KHEPERA_IV
 from khepera_mj.plugins import AVOIDERS as AVOIDER_REGISTRY
 from khepera_mj.plugins import TRACKERS as TRACKER_REGISTRY
 from khepera_mj.toml_files import builtin_files, read_toml
@@ -84,7 +85,7 @@ class PlannerSection:
 class NavigatorSection:
     """The ``[navigator]`` table: which on-line controllers run and how fast, and whether the
     robot plans a new route when it is stuck (``replan``, see
-    ``khepera_mj.navigator.DecisionParams.replan_on_stall``).
+    ``khepera_mj.navigation.ReplanParams.enabled``).
 
     ``tracker`` and ``avoider`` are names of :mod:`khepera_mj.plugins` (a built-in, an entry
     point or a ``package.module:Name`` spec). A frozen-dataclass field added here becomes a
@@ -370,7 +371,7 @@ def parse_scenario(data: Mapping[str, Any], source: str = "<memory>") -> Scenari
     return scenario
 
 
-ROBOT_RADIUS_M = 0.07
+ROBOT_RADIUS_M = KHEPERA_IV.body_radius_m
 
 
 def check_geometry(scenario: Scenario) -> None:
