@@ -36,7 +36,7 @@ def collect(
     """Runs every episode the claims need and returns their metrics, keyed by name.
 
     The tracking claims are measured on two references: the default route (the optimum found
-    by shortcutting, its corners smoothed with clothoids) and the paper's own planner's route
+    by shortcutting: straight stretches and tight arcs) and the paper's own planner's route
     (a B-spline through the roadmap nodes, keyed ``paper-tracking@paper-route``).
 
     Args:
@@ -117,9 +117,9 @@ def markdown(data: dict[str, Any]) -> str:
         (
             "| SMC's wheel velocities are steadier | Figs. 16, 19 | mean abs wheel acceleration "
             f"(m/s^2), default route: SMC {accel(smc)}, fuzzy {accel(fuzzy)}, the reference "
-            f"itself {_fmt(smc['reference_wheel_speed_variation'], 1, 3)} (clothoid corners: "
-            "curvature continuous, its rate of change bounded); paper's planner's route: SMC "
-            f"{accel(psmc)}, fuzzy {accel(pfuzzy)}, "
+            f"itself {_fmt(smc['reference_wheel_speed_variation'], 1, 3)} (its curvature jumps "
+            "where arcs meet straights; the SMC follows them, the fuzzy tracker smooths them "
+            f"and lags); paper's planner's route: SMC {accel(psmc)}, fuzzy {accel(pfuzzy)}, "
             f"the reference {_fmt(psmc['reference_wheel_speed_variation'], 1, 3)} | "
             f"{_yes(steadier[0])} / {_yes(steadier[1])} |"
         ),
