@@ -77,7 +77,7 @@ class PlannerSection:
     clearance_m: float = setting(0.05, key="clearance", low=0.0)
     shortcut: bool = True
     # Off by default for now: with the clothoid corners 5 of the 30 built-in runs touch an
-    # unexpected obstacle or enter an inflated region (README, "The default route").
+    # unexpected obstacle or enter an inflated region (README, "Smoothed routes").
     smooth: bool = False
     sharpness_1pm2: float = setting(250.0, key="sharpness", low=0.0, low_open=True)
 
