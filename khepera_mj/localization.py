@@ -9,7 +9,6 @@ real robot.
 from __future__ import annotations
 
 import dataclasses
-import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -17,6 +16,7 @@ import numpy as np
 from controllers.kinematics import unicycle_step
 from controllers.types import WheelSpeeds
 from khepera_mj.geometry import KHEPERA_IV
+from planners import validation
 
 
 @dataclasses.dataclass(frozen=True)
@@ -32,10 +32,10 @@ class OdometryParams:
     wheel_base_m: float = KHEPERA_IV.wheel_base_m
 
     def __post_init__(self) -> None:
-        if not (self.wheel_radius_m > 0 and math.isfinite(self.wheel_radius_m)):
-            raise ValueError(f"wheel_radius_m: expected > 0, got {self.wheel_radius_m!r}")
-        if not (self.wheel_base_m > 0 and math.isfinite(self.wheel_base_m)):
-            raise ValueError(f"wheel_base_m: expected > 0, got {self.wheel_base_m!r}")
+        for name in ("wheel_radius_m", "wheel_base_m"):
+            validation.finite(
+                name, getattr(self, name), minimum=0, exclusive_minimum=True, unit="m"
+            )
 
 
 class Odometry:

@@ -18,6 +18,8 @@ from typing import Any
 
 import numpy as np
 
+from khepera_mj.output import atomic_output
+
 CONTROLLER_KEYS = ("navigator.tracker", "navigator.avoider")
 SPREAD_METRICS = (
     "tracking_rmse_m",
@@ -29,6 +31,9 @@ SPREAD_METRICS = (
     "cross_track_rmse_m",
 )
 """Metrics summarised by median, quartiles and inter-quartile range."""
+
+SAMPLE_KEYS = ("generate.seed",)
+"""Parameter columns that draw samples (a generated world's map seed), pooled like the seeds."""
 
 RATE_METRICS = ("success_rate", "collision_rate")
 """Fractions of the episodes (drawn without a band): medians of rare counts would read 0."""
@@ -56,7 +61,9 @@ def swept_axes(rows: Sequence[Mapping[str, Any]]) -> list[str]:
     return [
         name
         for name in names
-        if name not in CONTROLLER_KEYS and len({_canonical(r.get(name)) for r in rows}) > 1
+        if name not in CONTROLLER_KEYS
+        and name not in SAMPLE_KEYS
+        and len({_canonical(r.get(name)) for r in rows}) > 1
     ]
 
 
@@ -356,8 +363,11 @@ def plot_study(
             + (f"\nthe same in every group, not drawn: {', '.join(left_out)}" if left_out else "")
         )
         path = figure_dir / f"{study}_{axis}.png"
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
+        try:
+            with atomic_output(path) as tmp:
+                fig.savefig(tmp, dpi=110)
+        finally:
+            plt.close(fig)
         written.append(path)
     return written
 

@@ -29,7 +29,12 @@ from khepera_mj.navigation.params import NavigatorParams
 from khepera_mj.plugins import AVOIDERS as AVOIDER_REGISTRY
 from khepera_mj.plugins import TRACKERS as TRACKER_REGISTRY
 from khepera_mj.toml_files import builtin_files, read_toml
+from planners import validation
 from planners.world import Box, Circle, WorldMap
+
+MAX_PLANNER_NODES = 10_000
+"""Most random roadmap nodes a scenario may ask for: planning time grows about linearly with
+them (paper-s1 here: 1000 nodes 1.4 s, 4000 nodes 5.5 s, 16000 nodes 27 s)."""
 
 TRACKERS = tuple(TRACKER_REGISTRY.builtins)
 """The built-in tracker names (any name of :data:`khepera_mj.plugins.TRACKERS` is accepted)."""
@@ -72,7 +77,12 @@ class UnexpectedObstacle:
 class PlannerSection:
     """The ``[planner]`` table: the off-line phase's settings."""
 
-    nodes: int = setting(9, low=1)
+    nodes: int = setting(
+        9,
+        low=1,
+        high=MAX_PLANNER_NODES,
+        note="planning time grows with the node count: 4000 nodes take about 6 s",
+    )
     seed: int = setting(0, low=0)
     clearance_m: float = setting(0.05, key="clearance", low=0.0)
     shortcut: bool = True
@@ -168,6 +178,9 @@ class Scenario:
         navigator: On-line phase settings.
         physics: Physics settings.
         disturbances: Perturbations for robustness studies.
+        meta: The ``[meta]`` table as ``(key, value)`` pairs in file order: facts about the
+            scenario that nothing simulated reads (a generated world's generator, seed and
+            difficulty metrics, see :mod:`khepera_mj.worlds`).
         source: Where the scenario came from (a path or ``builtin:NAME``), used in messages.
     """
 
@@ -183,6 +196,7 @@ class Scenario:
     navigator: NavigatorSection = NavigatorSection()
     physics: PhysicsSection = PhysicsSection()
     disturbances: DisturbanceSection = DisturbanceSection()
+    meta: tuple[tuple[str, Any], ...] = ()
     source: str = "<memory>"
 
     @functools.cached_property
@@ -200,7 +214,7 @@ class Scenario:
 
 
 def _fail(where: str, expected: str, got: Any) -> ScenarioError:
-    return ScenarioError(f"{where}: expected {expected}, got {got!r}")
+    return validation.expected(where, expected, got, ScenarioError)
 
 
 def _number(value: Any, where: str, *, positive: bool = False, nonneg: bool = False) -> float:
@@ -288,6 +302,7 @@ _TOP_KEYS = (
     "navigator",
     "physics",
     "disturbances",
+    "meta",
 )
 
 
@@ -368,11 +383,29 @@ def parse_scenario(data: Mapping[str, Any], source: str = "<memory>") -> Scenari
         start_pose=(start_pose[0], start_pose[1], start_pose[2]),
         goal_xy_m=(goal_xy[0], goal_xy[1]),
         goal_tolerance_m=tolerance,
+        meta=_meta(data.get("meta", {}), f"{src}: meta"),
         source=src,
         **sections,
     )
     check_geometry(scenario)
     return scenario
+
+
+def _meta(value: Any, where: str) -> tuple[tuple[str, Any], ...]:
+    """``[meta]``: free keys whose values are numbers, strings, booleans or lists of them."""
+    table = _table(value, where)
+    out = []
+    for key, item in table.items():
+        items = item if isinstance(item, list) else [item]
+        for part in items:
+            if not isinstance(part, bool | int | float | str) or (
+                isinstance(part, float) and not math.isfinite(part)
+            ):
+                raise _fail(
+                    f"{where}.{key}", "a finite number, a string, a boolean or a list of them", item
+                )
+        out.append((key, tuple(item) if isinstance(item, list) else item))
+    return tuple(out)
 
 
 ROBOT_RADIUS_M = KHEPERA_IV.body_radius_m
@@ -554,7 +587,7 @@ def to_toml_data(scenario: Scenario) -> dict[str, Any]:
                 "speed": item.moving.speed_mps,
             }
         unexpected.append(entry)
-    return {
+    data = {
         "name": scenario.name,
         "description": scenario.description,
         "arena": {"size": list(scenario.arena_size_m)},
@@ -564,3 +597,6 @@ def to_toml_data(scenario: Scenario) -> dict[str, Any]:
         "goal": {"position": list(scenario.goal_xy_m), "tolerance": scenario.goal_tolerance_m},
         **{key: fields.dump(getattr(scenario, key)) for key in SECTIONS},
     }
+    if scenario.meta:  # only when present: the digests of scenarios without one stay as they were
+        data["meta"] = {k: list(v) if isinstance(v, tuple) else v for k, v in scenario.meta}
+    return data

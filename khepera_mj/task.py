@@ -2,8 +2,11 @@
 
 It places the Khepera IV at the scenario's start pose, plans the reference from the *known* map
 only (the off-line phase) in :meth:`NavigationTask.initialize_episode`, runs the on-line phase's
-navigator each control period, moves the mocap obstacles each physics step, and exposes
-observables, a reward and termination.
+navigator each control period on the rangefinders corrupted by the scenario's noise
+(:func:`~khepera_mj.sensor_noise.corrupt_ranges`), hands the wheel command to the robot's action
+path (:meth:`~khepera_mj.robot.KheperaIV.apply_action`: actuator lag and wheel calibration), and
+exposes observables, a reward and termination. Moving obstacles are props that move themselves
+(:class:`~khepera_mj.props.ShuttleObstacle`).
 
 The action is a residual on the navigator's wheel speeds (m/s) when ``autopilot`` is on (send
 zeros to watch the paper's method), or the raw wheel speeds (m/s) for a user's own policy when it
@@ -11,6 +14,11 @@ is off; the reference and the tracking error are observed either way.
 """
 
 from __future__ import annotations
+
+import os
+
+# MuJoCo picks its OpenGL backend when first imported: off-screen EGL unless the user chose one.
+os.environ.setdefault("MUJOCO_GL", "egl")
 
 import dataclasses
 import math
@@ -23,7 +31,9 @@ from dm_env import specs
 
 from controllers.kinematics import posture_error, saturate_wheel_speeds
 from controllers.types import WheelSpeeds
-from khepera_mj.arena import PHYSICS_TIMESTEP_S, MazeArena, shape_centre, shape_shifted
+from khepera_mj import observations
+from khepera_mj.arena import PHYSICS_TIMESTEP_S, MazeArena
+from khepera_mj.contacts import ContactCounter
 from khepera_mj.geometry import (
     IR_ANGLES_RAD,
     KHEPERA_IV,
@@ -42,6 +52,8 @@ from khepera_mj.plugins import AVOIDERS, TRACKERS, describe, exit_rule_of
 from khepera_mj.robot import WHEEL_RADIUS_M, KheperaIV
 from khepera_mj.safety import SafetyShield
 from khepera_mj.scenario import Scenario
+from khepera_mj.sensor_noise import RangeNoise, corrupt_ranges
+from khepera_mj.shapes import footprint_radius, shape_centre, shape_shifted
 from planners.roadmap import Plan, PlannerParams, plan
 from planners.trajectory import ReferenceTrajectory
 from planners.world import WorldMap
@@ -56,6 +68,13 @@ REFERENCE_ACCEL_MPS2 = 0.3
 # tracker keeps most of the motors' authority for its corrections.
 REFERENCE_WHEEL_ACCEL_MPS2 = REFERENCE_ACCEL_MPS2
 REFERENCE_YAW_RATE_RADPS = 1.5
+#: What the ``navigator_mode`` observation reads when the navigator does not drive
+#: (``autopilot=False``); otherwise it reads a :class:`~khepera_mj.navigation.Mode` value.
+AUTOPILOT_OFF_MODE = -1
+#: With the autopilot off the reward follows the robot's projection onto the planned path,
+#: searched this far (m) behind and ahead of the last one: far more than one control period's
+#: travel (16 mm at 0.8 m/s), little enough never to jump across a fold of the path.
+PROGRESS_WINDOW_M = 0.25
 
 
 def make_tracker(spec: str | Any):
@@ -73,12 +92,16 @@ def make_avoider(spec: str | Any):
 
 def planner_params(scenario: Scenario) -> PlannerParams:
     """The planner settings of a scenario's ``[planner]`` table."""
+    nodes = scenario.planner.nodes
     return PlannerParams(
-        node_count=scenario.planner.nodes,
+        node_count=nodes,
         robot_radius_m=KHEPERA_IV.body_radius_m,
         clearance_m=scenario.planner.clearance_m,
         shortcut=scenario.planner.shortcut,
         sharpness_1pm2=scenario.planner.sharpness_1pm2 if scenario.planner.smooth else None,
+        # The default bounds only the automatic doubling; a count asked for is always allowed
+        # (the scenario format caps it: MAX_PLANNER_NODES).
+        max_node_count=max(PlannerParams.max_node_count, nodes),
     )
 
 
@@ -129,6 +152,8 @@ class NavigationTask(composer.Task):
         control_timestep_s: Control period (s).
         physics_timestep_s: Physics step (s).
         contact_penalty: Reward subtracted per new contact event.
+        terminate_on_contact: End the episode at the first contact event (``False``: the robot
+            goes on after a bump, as in the paper's runs).
         quality_rendering: Shadows and reflections in the arena (slower to render).
         navigator_params: The navigator's settings (default: the defaults, with the
             scenario's planner clearance kept by connectors and goal approaches and its
@@ -144,6 +169,7 @@ class NavigationTask(composer.Task):
         control_timestep_s: float = CONTROL_TIMESTEP_S,
         physics_timestep_s: float = PHYSICS_TIMESTEP_S,
         contact_penalty: float = 1.0,
+        terminate_on_contact: bool = False,
         quality_rendering: bool = False,
         navigator_params: NavigatorParams | None = None,
     ) -> None:
@@ -158,6 +184,7 @@ class NavigationTask(composer.Task):
         self.avoider_name = avoider if isinstance(avoider, str) else describe(avoider)
         self.autopilot = autopilot
         self.contact_penalty = float(contact_penalty)
+        self.terminate_on_contact = bool(terminate_on_contact)
         # The avoider declares its exit rule; a bad one is a one-line error naming it.
         exit_rule_of(self._avoider, self.avoider_name)
         # The scenario's [navigator.<group>] tables, unless the caller passes its own; a
@@ -167,21 +194,19 @@ class NavigationTask(composer.Task):
         ).with_known_clearance(scenario.planner.clearance_m)
         self._arena = MazeArena(scenario, quality=quality_rendering)
         disturb = scenario.disturbances
-        self.believed_wheel_radius_m = WHEEL_RADIUS_M
-        self._robot = KheperaIV(wheel_radius_m=WHEEL_RADIUS_M * (1.0 + disturb.wheel_radius_error))
-        if disturb.payload_kg > 0:
-            self._robot.mjcf_model.find("body", "base").add(
-                "geom",
-                name="payload",
-                type="cylinder",
-                size=(0.045, 0.01),
-                pos=(0.0, 0.0, 0.069),
-                mass=disturb.payload_kg,
-                contype=0,
-                conaffinity=0,
-                rgba=(0.8, 0.7, 0.2, 1.0),
-            )
+        # The firmware (and the odometry) believe the nominal radius; the real wheel is off by
+        # wheel_radius_error.
+        self._robot = KheperaIV(
+            wheel_radius_m=WHEEL_RADIUS_M * (1.0 + disturb.wheel_radius_error),
+            calibrated_wheel_radius_m=WHEEL_RADIUS_M,
+            actuator_lag_s=disturb.actuator_lag_s,
+            payload_kg=disturb.payload_kg,
+        )
+        self._range_noise = RangeNoise(
+            ir_noise_m=disturb.ir_noise_m, us_noise_m=disturb.us_noise_m, dropout=disturb.dropout
+        )
         self._arena.add_free_entity(self._robot)
+        self._contacts = ContactCounter(self._robot.mjcf_model.find_all("geom"), self._arena.floor)
         self.set_timesteps(control_timestep=control_timestep_s, physics_timestep=physics_timestep_s)
         self._plan_cache: tuple[Plan, ReferenceTrajectory] | None = None
         self._static_unexpected = [
@@ -190,9 +215,6 @@ class NavigationTask(composer.Task):
             if u.moving is None
         ]
         self._obstacle_map = self._physical_map([shape for _, shape in self._static_unexpected])
-        self._moving_radius = [
-            _footprint_radius(u.shape) for u in scenario.unexpected if u.moving is not None
-        ]
         self.records: list[StepRecord] = []
         self.navigator: Navigator | None = None
         self._add_observables()
@@ -240,33 +262,78 @@ class NavigationTask(composer.Task):
         )
 
     def _add_observables(self) -> None:
-        def pose(physics):
-            return self._robot.get_pose(physics)
-
-        def reference(physics):
-            return self._last_reference.copy()
-
-        def error(physics):
-            return self._last_error.copy()
-
-        def mode(physics):
-            return np.array([float(self._mode)])
-
-        self._task_observables = {
-            "pose": observable.Generic(pose),
-            "reference_posture": observable.Generic(reference),
-            "tracking_error": observable.Generic(error),
-            "navigator_mode": observable.Generic(mode),
+        """Enables the observations :func:`khepera_mj.observations.describe` documents."""
+        reads = {
+            "pose": self._robot.get_pose,
+            "pose_estimate": self._pose_estimate,
+            "goal_position_m": lambda physics: np.array(self.scenario.goal_xy_m, dtype=float),
+            "goal_vector_m": self._goal_vector,
+            "reference_posture": lambda physics: self._last_reference.copy(),
+            "tracking_error": lambda physics: self._last_error.copy(),
+            "wheel_speeds_mps": self._wheel_speeds_mps,
+            "ir_ranges_m": lambda physics: self._observed_ranges(physics)[0],
+            "ir_hit": lambda physics: self._observed_ranges(physics)[1],
+            "ultrasonic_ranges_m": lambda physics: self._observed_ranges(physics)[2],
+            "ultrasonic_hit": lambda physics: self._observed_ranges(physics)[3],
+            "navigator_mode": lambda physics: np.array([self.navigator_mode], dtype=np.int64),
         }
+        assert tuple(reads) == observations.NAMES, "observations.NAMES lists every observable"
+        self._task_observables = {name: observable.Generic(read) for name, read in reads.items()}
         for obs in self._task_observables.values():
             obs.enabled = True
-        for name in ("wheel_speeds", "ir_ranges", "ultrasonic_ranges"):
-            obs = getattr(self._robot.observables, name, None)
-            if obs is not None:
-                obs.enabled = True
         self._last_reference = np.zeros(6)
         self._last_error = np.zeros(3)
         self._mode = Mode.TRACKING
+        # dm_control reads every observable once when it builds the environment, before any
+        # episode: until then the readings are noise-free (no draw from the episode's stream)
+        # and the pose estimate is the true pose.
+        self._ranges = None
+        self._random_state = None
+        self._odometry = None
+
+    @property
+    def navigator_mode(self) -> int:
+        """The ``navigator_mode`` observation: the navigator's :class:`Mode` value this control
+        period, or ``AUTOPILOT_OFF_MODE`` (-1) when the autopilot is off."""
+        return int(self._mode) if self.autopilot else AUTOPILOT_OFF_MODE
+
+    def _goal_vector(self, physics) -> np.ndarray:
+        """The goal's position relative to the estimated pose, robot frame (m, x fwd, y left)."""
+        x, y, heading = self._pose_estimate(physics)
+        dx, dy = self.scenario.goal_xy_m[0] - x, self.scenario.goal_xy_m[1] - y
+        c, s = math.cos(heading), math.sin(heading)
+        return np.array([c * dx + s * dy, -s * dx + c * dy])
+
+    def _wheel_speeds_mps(self, physics) -> np.ndarray:
+        """Encoder rates times the wheel radius the robot believes (m/s), (left, right)."""
+        _, speeds = self._robot.read_encoders(physics)
+        return np.asarray(speeds, dtype=float) * self._robot.calibrated_wheel_radius_m
+
+    def _sensed_ranges(self, physics) -> np.ndarray:
+        """This control period's IR then ultrasonic ranges (m), noise included (see `_sense`).
+
+        Sensed once per period, on first use (the observation after a step, or the navigator
+        in the next ``before_step``: the physics state is the same), so that the navigator and
+        the observations see the same reading and the noise is drawn once, in the order it
+        always was.
+        """
+        if self._ranges is None:
+            self._ranges = self._sense(physics, self._random_state)
+        return self._ranges
+
+    def _observed_ranges(self, physics):
+        """(ir_ranges_m, ir_hit, ultrasonic_ranges_m, ultrasonic_hit): a miss reads the
+        sensor's maximum range with its hit flag false, every range clipped to [0, max]."""
+        ranges = self._sensed_ranges(physics)
+        ir, us = ranges[:8], ranges[8:]
+        ir_max, us_max = self._robot.ir_max_range_m, self._robot.us_max_range_m
+        ir_hit, us_hit = np.isfinite(ir), np.isfinite(us)
+        return (
+            np.clip(np.where(ir_hit, ir, ir_max), 0.0, ir_max),
+            ir_hit,
+            np.clip(np.where(us_hit, us, us_max), 0.0, us_max),
+            us_hit,
+        )
 
     @property
     def task_observables(self):
@@ -308,7 +375,7 @@ class NavigationTask(composer.Task):
     def _placement_ok(self, shape) -> bool:
         known = self.scenario.known_map
         cx, cy = shape_centre(shape)
-        if known.clearance(np.array([[cx, cy]]))[0] < _footprint_radius(shape):
+        if known.clearance(np.array([[cx, cy]]))[0] < footprint_radius(shape):
             return False
         alone = WorldMap(self.scenario.arena_size_m[0], self.scenario.arena_size_m[1], (shape,))
         ends = np.array([self.scenario.start_pose[:2], self.scenario.goal_xy_m])
@@ -319,9 +386,10 @@ class NavigationTask(composer.Task):
 
     def initialize_episode(self, physics, random_state: np.random.RandomState) -> None:
         x, y, heading = self.scenario.start_pose
+        self._random_state = random_state
+        self._ranges = None
         self._place_unexpected(physics, random_state)
         self._robot.set_pose(physics, x, y, heading)
-        self._arena.update_moving(physics, 0.0)
         _, trajectory = self._planned()
         robot = self._robot
         geometry = RobotGeometry(
@@ -352,28 +420,34 @@ class NavigationTask(composer.Task):
             rng=np.random.default_rng([self.scenario.planner.seed, 1]),
         )
         angles, _ = self._robot.read_encoders(physics)
-        self._odometry = Odometry(OdometryParams(wheel_radius_m=self.believed_wheel_radius_m))
+        self._odometry = Odometry(
+            OdometryParams(wheel_radius_m=self._robot.calibrated_wheel_radius_m)
+        )
         self._odometry.reset(self.scenario.start_pose, angles)
         self._reference_time_s = 0.0
-        self._contact_pairs: set[tuple[int, int]] = set()
-        self._overlapping = False  # the body overlapped an obstacle's footprint last period
-        self.contact_events = 0
+        self._contacts.reset()
         self._new_contacts = 0
         # Distance left along the reference being followed (m), and which reference that is.
         self._remaining_m = self._last_remaining_m = None
         self._followed = None
+        self._progress_s_m = 0.0  # the robot's projection on the planned path (autopilot off)
         self._mode = Mode.TRACKING
         self._command = WheelSpeeds(0.0, 0.0)
-        self._applied = np.zeros(2)
         self.records = []
+        self.left_arena_at_s: float | None = None  # when the robot's centre left the arena
         self.replanned_routes: list[ReferenceTrajectory] = []  # after each stall, in order
         # How often each of the navigator's events (see StepEvents) happened this episode.
         self.event_counts = dict.fromkeys((f.name for f in dataclasses.fields(StepEvents)), 0)
         self.last_ranges_m: np.ndarray | None = None  # IR then ultrasonic, as last sensed (m)
-        self._is_robot_geom = None
+        # What the reference and tracking-error observations read before the first step.
+        self._set_reference(self.scenario.start_pose, trajectory.sample(0.0))
+
+    def _set_reference(self, pose, ref) -> None:
+        self._last_reference = _posture(ref)
+        self._last_error = np.asarray(posture_error(pose, ref))
 
     def _pose_estimate(self, physics) -> np.ndarray:
-        if self.scenario.navigator.localization == "odometry":
+        if self.scenario.navigator.localization == "odometry" and self._odometry is not None:
             return self._odometry.pose.copy()
         return self._robot.get_pose(physics)
 
@@ -385,7 +459,7 @@ class NavigationTask(composer.Task):
         dt = self.control_timestep
         time_s = float(physics.data.time)
         if self.autopilot:
-            ranges = self._sense(physics, random_state)
+            ranges = self._sensed_ranges(physics)
             self.last_ranges_m = ranges  # what the navigator saw (the video draws these rays)
             # The safety shield filters the navigator's command, as a collision monitor does.
             decided = self.shield.filter(pose, self.navigator.step(pose, ranges, time_s, dt))
@@ -404,9 +478,7 @@ class NavigationTask(composer.Task):
             wheels = action
             self._mode = Mode.TRACKING
             self._last_error = np.asarray(posture_error(pose, ref))
-        self._last_reference = np.array(
-            [ref.x_m, ref.y_m, ref.heading_rad, ref.v_mps, ref.w_radps, ref.s_m]
-        )
+        self._last_reference = _posture(ref)
         followed = self.navigator.trajectory
         remaining = followed.length_m - ref.s_m
         if followed is not self._followed:  # a new reference (connector, goal approach)
@@ -415,49 +487,28 @@ class NavigationTask(composer.Task):
         self._command = saturate_wheel_speeds(
             WheelSpeeds(float(wheels[0]), float(wheels[1])), MAX_WHEEL_SPEED_MPS
         )
-        # A first-order lag between command and motor (tau = actuator_lag_s), then the wheel
-        # speed the controller asked for, turned into rad/s with the radius it believes.
-        tau = self.scenario.disturbances.actuator_lag_s
-        alpha = 1.0 if tau <= 0 else dt / (tau + dt)
-        self._applied = self._applied + alpha * (np.asarray(self._command) - self._applied)
-        scale = self._robot.wheel_radius_m / self.believed_wheel_radius_m
-        self._robot.set_wheel_speeds(physics, *(self._applied * scale))
+        self._robot.apply_action(physics, self._command, random_state, period_s=dt)
 
     def _sense(self, physics, random_state: np.random.RandomState) -> np.ndarray:
         """IR then ultrasonic ranges (m), with the scenario's noise and dropout applied."""
         ir = self._robot.read_ir(physics)
         us = self._robot.read_ultrasonic(physics)
-        d = self.scenario.disturbances
-        if d.ir_noise_m > 0 or d.us_noise_m > 0 or d.dropout > 0:
-            ir = ir + random_state.normal(0.0, d.ir_noise_m, ir.shape) if d.ir_noise_m else ir
-            us_hit = us > 0
-            if d.us_noise_m:
-                us = np.where(us_hit, us + random_state.normal(0.0, d.us_noise_m, us.shape), us)
-            ir = np.where(ir < 0, 0.0, ir)
-            if d.dropout > 0:
-                ir = np.where(random_state.uniform(size=ir.shape) < d.dropout, np.inf, ir)
-                us = np.where(random_state.uniform(size=us.shape) < d.dropout, np.inf, us)
+        if random_state is None:  # read while the environment is built: no episode stream yet
+            return np.concatenate((ir, us))
+        ir, us = corrupt_ranges(ir, us, self._range_noise, random_state)
         return np.concatenate((ir, us))
 
-    def before_substep(self, physics, action, random_state) -> None:
-        if self._arena.moving_bodies:
-            self._arena.update_moving(physics, float(physics.data.time))
-
     def after_step(self, physics, random_state) -> None:
+        self._ranges = None  # the physics moved on: the next reading is a new one
         angles, speeds = self._robot.read_encoders(physics)
         self._odometry.update(angles)
-        self._new_contacts = self._update_contacts(physics)
         pose = self._robot.get_pose(physics)
+        width, height = self.scenario.arena_size_m
+        if self.left_arena_at_s is None and not (0.0 < pose[0] < width and 0.0 < pose[1] < height):
+            # Pushed through a wall (a fast mover): nothing after this is navigation.
+            self.left_arena_at_s = float(physics.data.time)
         clearance = self._clearance(physics, pose)
-        overlapping = clearance < 0.0
-        if overlapping and not self._overlapping and not self._contact_pairs:
-            # The body overlaps an obstacle's footprint with no contact in MuJoCo's list: its
-            # collision pipeline can miss a shallow corner contact of the shell cylinder with a
-            # box (seen with mujoco 4.0.1: mj_geomDistance -3.1 mm, mj_collision nothing). It
-            # counts as a contact event all the same.
-            self._new_contacts += 1
-            self.contact_events += 1
-        self._overlapping = overlapping
+        self._new_contacts = self._contacts.update(physics, clearance)
         self.records.append(
             StepRecord(
                 time_s=float(physics.data.time),
@@ -474,46 +525,39 @@ class NavigationTask(composer.Task):
             )
         )
 
-    def _update_contacts(self, physics) -> int:
-        """Counts contact pairs (robot geom, non-floor geom) that were not touching before."""
-        if self._is_robot_geom is None:
-            ids = [physics.bind(g).element_id for g in self._robot.mjcf_model.find_all("geom")]
-            self._is_robot_geom = np.zeros(physics.model.ngeom, dtype=bool)
-            self._is_robot_geom[ids] = True
-            self._floor_id = physics.bind(self._arena.floor).element_id
-        ncon = physics.data.ncon
-        if ncon == 0:
-            self._contact_pairs = set()
-            return 0
-        contact = physics.data.ptr.contact
-        g1, g2 = contact.geom1[:ncon], contact.geom2[:ncon]
-        robot1 = self._is_robot_geom[g1]
-        robot2 = self._is_robot_geom[g2]
-        other = np.where(robot1, g2, g1)
-        mask = (robot1 ^ robot2) & (other != self._floor_id)
-        pairs = {(int(a), int(b)) for a, b in zip(g1[mask], g2[mask], strict=True)}
-        new = len(pairs - self._contact_pairs)
-        self._contact_pairs = pairs
-        self.contact_events += new
-        return new
-
     def _clearance(self, physics, pose: np.ndarray) -> float:
         """Distance (m) from the robot's body to the nearest obstacle or wall surface."""
         xy = pose[None, :2]
         clearance = float(self._obstacle_map.clearance(xy)[0])
-        for (body, _, _), radius in zip(
-            self._arena.moving_bodies, self._moving_radius, strict=True
-        ):
-            centre = physics.bind(body).mocap_pos[:2]
-            clearance = min(clearance, float(np.hypot(*(pose[:2] - centre))) - radius)
+        for obstacle in self._arena.moving_obstacles:
+            centre = obstacle.get_position_xy(physics)
+            distance = float(np.hypot(*(pose[:2] - centre)))
+            clearance = min(clearance, distance - obstacle.footprint_radius_m)
         return clearance - self._robot.body_radius_m
 
+    @property
+    def contact_events(self) -> int:
+        """Contact events of the robot with walls and obstacles so far this episode."""
+        return self._contacts.events
+
     def get_reward(self, physics) -> float:
-        """Metres of progress along the reference this period, minus ``contact_penalty`` per
-        new contact. Progress is the decrease of the distance left along the reference being
-        followed; when the navigator replaces it (a rejoin connector, a goal approach) the
-        count goes on from the new one, without a jump."""
-        if self._remaining_m is None:
+        """Metres of progress this control period, minus ``contact_penalty`` per new contact.
+
+        With the autopilot on, progress is the decrease of the distance left along the
+        reference the navigator follows (``L - s_r``); when the navigator replaces it (a rejoin
+        connector, a goal approach, a replanned route) the count goes on from the new one,
+        without a jump. With the autopilot off (the reference then runs on with time whatever
+        the robot does), progress is the increase of ``s_p``, the arc length of the planned
+        path's point nearest the robot's true centre, searched within ``PROGRESS_WINDOW_M`` of
+        the last one (negative when the robot drives back).
+        """
+        if not self.autopilot:
+            xy = self._robot.get_pose(physics)[:2]
+            s = self.trajectory.nearest_arclength(
+                xy, s_from_m=self._progress_s_m - PROGRESS_WINDOW_M, window_m=2 * PROGRESS_WINDOW_M
+            )
+            progress, self._progress_s_m = s - self._progress_s_m, s
+        elif self._remaining_m is None:
             progress = 0.0
         else:
             progress = self._last_remaining_m - self._remaining_m
@@ -527,16 +571,27 @@ class NavigationTask(composer.Task):
         return bool(distance < self.scenario.goal_tolerance_m)
 
     def should_terminate_episode(self, physics) -> bool:
-        # The navigator stops where it *believes* the goal is (odometry may be wrong).
+        """Goal reached, navigator arrived, or (with ``terminate_on_contact``) a contact.
+
+        The navigator stops where it *believes* the goal is (odometry may be wrong), so its
+        arrival ends the episode too. The time limit is the environment's, not a termination.
+        """
         arrived = self.navigator is not None and self.navigator.mode == Mode.ARRIVED
-        return arrived or self.goal_reached(physics)
+        return (
+            arrived
+            or self.goal_reached(physics)
+            or self.left_arena_at_s is not None
+            or self._crashed()
+        )
+
+    def _crashed(self) -> bool:
+        return self.terminate_on_contact and self.contact_events > 0
 
     def get_discount(self, physics) -> float:
-        return 0.0 if self.goal_reached(physics) else 1.0
+        """0 at the goal or at an episode-ending contact, else 1."""
+        return 0.0 if self.goal_reached(physics) or self._crashed() else 1.0
 
 
-def _footprint_radius(shape) -> float:
-    """Radius (m) of the circle that bounds a shape's footprint around its centre."""
-    if hasattr(shape, "radius_m"):
-        return float(shape.radius_m)
-    return 0.5 * math.hypot(shape.x_max_m - shape.x_min_m, shape.y_max_m - shape.y_min_m)
+def _posture(ref) -> np.ndarray:
+    """A reference sample as the ``reference_posture`` observation (x, y, a, v, w, s)."""
+    return np.array([ref.x_m, ref.y_m, ref.heading_rad, ref.v_mps, ref.w_radps, ref.s_m])

@@ -64,7 +64,10 @@ def test_roadmap_nodes_edges_and_path_collision_free(which, request, clutter, ma
     spline = result.spline()
     assert _dense_clearance(world, spline) >= margin - 1e-9
     assert result.min_clearance_m >= margin - 1e-9
-    np.testing.assert_array_equal(spline(0.0), result.start_xy)
+    # The end control points are the start and goal exactly; scipy's de Boor evaluation of the
+    # clamped end may round them by an ulp (see test_properties), hence the tolerance.
+    np.testing.assert_array_equal(result.control_points[0], result.start_xy)
+    np.testing.assert_allclose(spline(0.0), result.start_xy, rtol=0.0, atol=1e-12)
     np.testing.assert_allclose(spline(1.0), result.goal_xy, atol=1e-12)
 
 
