@@ -5,10 +5,13 @@ Maps (fixed seeds): open clutter (20 boxes and circles in 4 m x 4 m), 7 x 7 grid
 scenarios' known maps. Each map is planned with ``repeats`` planner seeds, with and without
 shortcutting, default parameters otherwise. For the smoothed default route the rows also give
 the largest sharpness |dkappa/ds| on the planner's 1 mm check samples, the largest curvature jump
-between consecutive 1 mm samples, and the smallest clearance above the margin.
+between consecutive 1 mm samples, the smallest clearance above the margin, and the length ratio
+to the shortest path at the clearance the route keeps (the margin plus the hug's slack, where
+the route keeps that).
 
-Run: ``python benchmarks/bench_planner.py`` (from the repository root). ``run()`` returns the rows
-as dicts for an all-benchmarks runner.
+Run: ``python benchmarks/bench_planner.py`` (from the repository root); ``--smoothing-cost``
+prints the CPU time of a plan with and without smoothing, side by side. ``run()`` returns the
+rows as dicts for an all-benchmarks runner.
 """
 
 from __future__ import annotations
@@ -26,6 +29,7 @@ if __package__ in (None, ""):
 from planners import PlannerParams, plan
 from planners.bspline import curvature, dense_samples
 from planners.maps import MapCase, grid_maze, paper_like_maze, random_clutter
+from planners.visibility import tangent_path
 
 
 def benchmark_maps() -> list[MapCase]:
@@ -61,7 +65,8 @@ def run(repeats: int = 7, builtins: bool = True) -> list[dict]:
     Row keys: map, obstacles, shortcut, median_ms, max_ms, median_ratio, max_ratio, nodes
     (median final random-node count), control_points (median), methods (set as a string),
     max_sharpness (1/m^2), max_jump (largest curvature change between 1 mm samples, 1/m),
-    min_excess_m (smallest clearance minus the margin, m).
+    min_excess_m (smallest clearance minus the margin, m), max_ratio_equal (largest length ratio
+    to the shortest path at the clearance the route keeps, its smallest on the 1 mm samples).
     """
     rows = []
     cases = benchmark_maps() + (builtin_maps() if builtins else [])
@@ -70,7 +75,7 @@ def run(repeats: int = 7, builtins: bool = True) -> list[dict]:
             params = PlannerParams(shortcut=shortcut)
             plan(case.world, case.start_xy, case.goal_xy, params, np.random.default_rng(999))
             times, ratios, nodes, cps, methods = [], [], [], [], set()
-            sharp, jump, excess = [], [], []
+            sharp, jump, excess, equal = [], [], [], []
             for seed in range(repeats):
                 rng = np.random.default_rng(seed)
                 t0 = time.perf_counter()
@@ -82,6 +87,8 @@ def run(repeats: int = 7, builtins: bool = True) -> list[dict]:
                 methods.add(result.method)
                 sharp.append(result.max_sharpness_1pm2)
                 excess.append(result.min_clearance_m - params.margin_m)
+                at = tangent_path(case.world, case.start_xy, case.goal_xy, result.min_clearance_m)
+                equal.append(result.length_m / at.length_m)
                 u, _ = dense_samples(result.spline(), 0.001)
                 jump.append(float(np.abs(np.diff(curvature(result.spline(), u))).max()))
             rows.append(
@@ -99,8 +106,45 @@ def run(repeats: int = 7, builtins: bool = True) -> list[dict]:
                     "max_sharpness": max(sharp),
                     "max_jump": max(jump),
                     "min_excess_m": min(excess),
+                    "max_ratio_equal": max(equal),
                 }
             )
+    return rows
+
+
+def smoothing_cost(
+    names: tuple[str, ...] = ("paper-s1", "paper-s3", "clutter-1", "maze-0", "paper-like"),
+    repeats: int = 5,
+) -> list[dict]:
+    """CPU time of a plan with and without smoothing, side by side in one process.
+
+    ``time.process_time`` (less sensitive to other processes than the wall clock), median over
+    planner seeds ``0..repeats-1`` after one warm-up plan per setting. Row keys: map,
+    smoothed_ms, unsmoothed_ms, ratio.
+    """
+    cases = {c.name: c for c in benchmark_maps() + builtin_maps()}
+    rows = []
+    for name in names:
+        case = cases[name]
+        medians = []
+        for sharpness in (PlannerParams().sharpness_1pm2, None):
+            params = PlannerParams(sharpness_1pm2=sharpness)
+            plan(case.world, case.start_xy, case.goal_xy, params, np.random.default_rng(999))
+            times = []
+            for seed in range(repeats):
+                rng = np.random.default_rng(seed)
+                t0 = time.process_time()
+                plan(case.world, case.start_xy, case.goal_xy, params, rng)
+                times.append(time.process_time() - t0)
+            medians.append(1e3 * statistics.median(times))
+        rows.append(
+            {
+                "map": name,
+                "smoothed_ms": medians[0],
+                "unsmoothed_ms": medians[1],
+                "ratio": medians[0] / medians[1],
+            }
+        )
     return rows
 
 
@@ -109,7 +153,7 @@ def format_table(rows: list[dict]) -> str:
     head = (
         f"{'map':<14}{'obst':>5}{'shortcut':>9}{'med ms':>8}{'max ms':>8}"
         f"{'med ratio':>10}{'max ratio':>10}{'nodes':>7}{'ctrl':>6}{'dk/ds':>7}{'jump':>7}"
-        f"{'excess':>8}  method"
+        f"{'excess':>8}{'eq ratio':>9}  method"
     )
     lines = [head, "-" * len(head)]
     for r in rows:
@@ -118,10 +162,18 @@ def format_table(rows: list[dict]) -> str:
             f"{r['median_ms']:>8.1f}{r['max_ms']:>8.1f}{r['median_ratio']:>10.4f}"
             f"{r['max_ratio']:>10.4f}{r['nodes']:>7}{r['control_points']:>6}"
             f"{r['max_sharpness']:>7.0f}{r['max_jump']:>7.3f}{1e3 * r['min_excess_m']:>6.2f}mm"
+            f"{r['max_ratio_equal']:>9.4f}"
             f"  {r['methods']}"
         )
     return "\n".join(lines)
 
 
 if __name__ == "__main__":
-    print(format_table(run()))
+    if "--smoothing-cost" in sys.argv[1:]:
+        for r in smoothing_cost():
+            print(
+                f"{r['map']:<12} smoothed {r['smoothed_ms']:6.1f} ms  unsmoothed "
+                f"{r['unsmoothed_ms']:6.1f} ms  ratio {r['ratio']:.2f}"
+            )
+    else:
+        print(format_table(run()))

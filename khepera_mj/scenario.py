@@ -86,8 +86,10 @@ class PlannerSection:
     seed: int = setting(0, low=0)
     clearance_m: float = setting(0.05, key="clearance", low=0.0)
     shortcut: bool = True
-    # Off by default for now: with the clothoid corners 5 of the 30 built-in runs touch an
-    # unexpected obstacle or enter an inflated region (README, "Smoothed routes").
+    # Clothoid corners of bounded sharpness, with shortcut only. Off by default for now: the
+    # smoothed route keeps its clearance, but with it 3 of the 30 built-in runs enter an
+    # inflated region after an avoidance or touch the moving obstacle (README, "Smoothed
+    # routes", for the causes).
     smooth: bool = False
     sharpness_1pm2: float = setting(250.0, key="sharpness", low=0.0, low_open=True)
 

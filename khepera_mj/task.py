@@ -110,14 +110,17 @@ def plan_reference(scenario: Scenario) -> tuple[Plan, ReferenceTrajectory]:
     params = planner_params(scenario)
     rng = np.random.default_rng(scenario.planner.seed)
     result = plan(scenario.known_map, scenario.start_pose[:2], scenario.goal_xy_m, params, rng)
+    smoothed = result.method == "smoothed"
     trajectory = ReferenceTrajectory.from_control_points(
         result.control_points,
         speed_mps=scenario.navigator.speed_mps,
         max_accel_mps2=REFERENCE_ACCEL_MPS2,
         max_yaw_rate_radps=REFERENCE_YAW_RATE_RADPS,
-        # The wheel bound comes with the smoothed route (a curvature step has no finite one).
-        max_wheel_accel_mps2=REFERENCE_WHEEL_ACCEL_MPS2 if scenario.planner.smooth else None,
-        wheel_base_m=KHEPERA_IV.wheel_base_m if scenario.planner.smooth else None,
+        # The wheel bound comes with the smoothed route: on the hug's curvature ramps (sharpness
+        # in the thousands of 1/m^2) it would make the reference crawl through every corner, and
+        # the paper's route stays as the paper times it.
+        max_wheel_accel_mps2=REFERENCE_WHEEL_ACCEL_MPS2 if smoothed else None,
+        wheel_base_m=KHEPERA_IV.wheel_base_m if smoothed else None,
     )
     return result, trajectory
 

@@ -29,14 +29,15 @@ skipping is used, then the paper's.
 
 Smoothing (``sharpness_1pm2``, default 250 1/m^2; with shortcutting only). Before the hug above
 is tried, the exact optimum's corners are replaced by clothoid - arc - clothoid transitions
-(:mod:`planners.smoothing`) built at 3/4 of the sharpness bound, on discs grown by a tenth of
-``hug_slack_m``, and the result is interpolated by a uniform clamped cubic B-spline with a knot
-every centimetre (or a third of the shortest clothoid). That spline must pass the dense
-clearance check and have |dcurvature/ds| <= the bound on the check samples; else the safety is
-doubled or the sharpness lowered (two retries), and after that the unsmoothed hug is used (the
-notes say so). The hug's spline is C2 too, but its curvature ramps from 0 to 1/r within a few
-centimetres wherever a segment meets an arc (sharpness 3500-7300 1/m^2 on paper-s1 and three
-benchmark maps).
+(:mod:`planners.smoothing`) built at 3/4 of the sharpness bound, around the optimum's discs
+grown by ``hug_slack_m`` (the hug's own slack, so both routes keep the same clearance), and the
+result is interpolated by a uniform clamped cubic B-spline with a knot every centimetre (or a
+third of the shortest clothoid). That spline must pass the dense clearance check and have
+|dcurvature/ds| <= the bound on the check samples; else the slack is relaxed as for the hug (a
+third, a tenth) or the sharpness lowered (once per slack), and after that the unsmoothed hug is
+used (the notes say so). The hug's spline is C2 too, but its curvature ramps from 0 to 1/r
+within a few centimetres wherever a segment meets an arc (sharpness 3500-7300 1/m^2 on paper-s1
+and three benchmark maps).
 
 Every final spline is sampled every ``check_step_m`` (<= 1 mm) of arc and must have clearance
 >= margin (less a 1e-9 m round-off allowance). Where it does not, control points are inserted
@@ -85,7 +86,9 @@ class PlannerParams:
         max_node_count: bound for the automatic node-count increase, >= node_count.
         neighbor_count: neighbours each node tries to join (step 2), >= 1.
         edge_control_points: control points per roadmap edge, both nodes included, >= 4.
-        hug_slack_m: extra inflation of the path the shortcut spline hugs, > 0.
+        hug_slack_m: extra inflation of the path the shortcut spline hugs, and of the discs the
+            smoothed route's corners turn around (m), > 0: clearance beyond the margin that a
+            tracker's lag at a corner may use without entering it.
         control_spacing_m: control-point spacing along straight pieces (shortcut), > 0.
         max_repairs: rounds of control-point insertion allowed per spline, >= 0.
         check_step_m: arc-length step of the final collision check, in (0, 0.001].
@@ -394,6 +397,7 @@ class _Fit:
     inserted: int
     min_clearance_m: float
     check_u: NDArray[np.float64]  # the parameters of the dense check's samples
+    max_sharpness_1pm2: float | None = None  # on those samples, where already computed
 
 
 def _fit_spline(
@@ -434,54 +438,58 @@ def _smoothed_fit(
 ) -> tuple[_Fit, NDArray] | None:
     """The optimum with clothoid corners (:mod:`planners.smoothing`) as a checked B-spline.
 
-    The discs are grown by a tenth of ``hug_slack_m`` first, so the spline's tiny deviation
-    from the clothoid route cannot cost clearance; if it still does, that safety is doubled,
-    and if the spline's sharpness exceeds the bound the route is rebuilt at 0.8 times its
-    sharpness (two retries in all). None (with a note) when no attempt passes.
+    The corners turn around the optimum's discs grown by ``hug_slack_m``, the same slack the
+    unsmoothed hug keeps, so that switching smoothing on changes the route's curvature and not
+    its clearance (the slack is what a tracker's corner-cutting lag may use up without entering
+    the margin). Where that spline is not clear (a grown disc reaches into a passage's other
+    side), the slack is relaxed as for the hug: a third, then a tenth. Where its sharpness
+    exceeds the bound (the cubic overshoots its clothoids where they meet lines or arcs), the
+    route is rebuilt at 0.8 times the design sharpness, once per slack. None (with a note) when
+    no attempt passes.
     """
     bound = float(params.sharpness_1pm2)
-    design = _SHARPNESS_DESIGN * bound
-    safety = 0.1 * params.hug_slack_m
-    for _ in range(3):
-        route = smooth_corners(optimum, design, safety)
-        if route is None:
+    slacks = (params.hug_slack_m, params.hug_slack_m / 3.0, params.hug_slack_m / 10.0)
+    for slack in slacks:
+        design = _SHARPNESS_DESIGN * bound
+        for _ in range(2):
+            route = smooth_corners(optimum, design, slack)
+            if route is None:
+                notes.append(
+                    f"smoothing (slack {slack * 1e3:.2f} mm): clothoid transitions of sharpness "
+                    f"{design:.1f} 1/m^2 do not fit between the corners (or the start/goal)"
+                )
+                break
+            spirals = [p.length_m for p in route.pieces if p.sharpness_1pm2 != 0.0]
+            spacing = min([params.smooth_knot_spacing_m, *(length / 3.0 for length in spirals)])
+            cp = fit_spline_control_points(route, spacing)
+            cp[0], cp[-1] = optimum.start_xy, optimum.goal_xy  # exactly, not to the last bit
+            spline = clamped_cubic(cp)
+            u, pts = dense_samples(spline, params.check_step_m)
+            clr = world.clearance(pts)
+            if clr.min() < margin - _CHECK_TOL_M:
+                notes.append(
+                    f"smoothing (slack {slack * 1e3:.2f} mm): spline {margin - clr.min():.2e} m "
+                    f"inside the margin"
+                )
+                break
+            sharp = float(np.abs(curvature_derivative(spline, u)).max())
+            if sharp > bound:
+                notes.append(
+                    f"smoothing (slack {slack * 1e3:.2f} mm): spline sharpness {sharp:.1f} > "
+                    f"{bound:.1f} 1/m^2 when built at {design:.1f}; rebuilt at 0.8 x"
+                )
+                design *= 0.8
+                continue
+            corners = sum(1 for p in route.pieces if p.curvature0_1pm == 0.0 and p.sharpness_1pm2)
+            merged = sum(1 for p in optimum.pieces if p[0] == "arc") - corners
             notes.append(
-                f"smoothing: clothoid transitions of sharpness {design:.1f} 1/m^2 do not fit "
-                f"between the corners (or the start/goal); route left unsmoothed"
+                f"smoothing: clothoid corners of sharpness {design:.1f} 1/m^2 (bound "
+                f"{bound:.1f}) around the optimum's discs grown by {slack * 1e3:.2f} mm"
+                + (f", {merged} corner pairs merged" if merged > 0 else "")
+                + f"; {len(cp)} control points {spacing * 1e3:.1f} mm of arc apart"
             )
-            return None
-        spirals = [p.length_m for p in route.pieces if p.sharpness_1pm2 != 0.0]
-        spacing = min([params.smooth_knot_spacing_m, *(length / 3.0 for length in spirals)])
-        cp = fit_spline_control_points(route, spacing)
-        cp[0], cp[-1] = optimum.start_xy, optimum.goal_xy  # exactly, not to the last bit
-        spline = clamped_cubic(cp)
-        u, pts = dense_samples(spline, params.check_step_m)
-        clr = world.clearance(pts)
-        sharp = float(np.abs(curvature_derivative(spline, u)).max())
-        if clr.min() < margin - _CHECK_TOL_M:
-            notes.append(
-                f"smoothing: spline {margin - clr.min():.2e} m inside the margin with safety "
-                f"{safety * 1e3:.2f} mm; doubled"
-            )
-            safety *= 2.0
-            continue
-        if sharp > bound:
-            notes.append(
-                f"smoothing: spline sharpness {sharp:.1f} > {bound:.1f} 1/m^2 when built at "
-                f"{design:.1f}; rebuilt at 0.8 x"
-            )
-            design *= 0.8
-            continue
-        corners = sum(1 for p in route.pieces if p.curvature0_1pm == 0.0 and p.sharpness_1pm2)
-        merged = sum(1 for p in optimum.pieces if p[0] == "arc") - corners
-        notes.append(
-            f"smoothing: clothoid corners of sharpness {design:.1f} 1/m^2 (bound {bound:.1f}), "
-            f"discs grown by {safety * 1e3:.2f} mm"
-            + (f", {merged} corner pairs merged" if merged > 0 else "")
-            + f"; {len(cp)} control points {spacing * 1e3:.1f} mm of arc apart"
-        )
-        fit = _Fit(cp, spline, 0, 0, float(clr.min()), u)
-        return fit, route.dense(params.control_spacing_m)[1]
+            fit = _Fit(cp, spline, 0, 0, float(clr.min()), u, sharp)
+            return fit, route.dense(params.control_spacing_m)[1]
     notes.append("smoothing: no attempt passed the clearance and sharpness checks; unsmoothed")
     return None
 
@@ -700,7 +708,9 @@ def plan(
     if fit.rounds:
         notes.append(f"spline repaired: {fit.rounds} rounds inserted {fit.inserted} control points")
     length = arc_length(fit.spline)
-    max_sharpness = float(np.abs(curvature_derivative(fit.spline, fit.check_u)).max())
+    max_sharpness = fit.max_sharpness_1pm2
+    if max_sharpness is None:
+        max_sharpness = float(np.abs(curvature_derivative(fit.spline, fit.check_u)).max())
     notes.append(
         f"final spline: {len(fit.control_points)} control points, length {length:.4f} m, "
         f"min clearance {fit.min_clearance_m:.4f} m (margin {margin:.3f} m) on "

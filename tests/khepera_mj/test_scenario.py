@@ -233,3 +233,22 @@ def test_every_navigator_parameter_has_a_set_key_that_reaches_the_task():
     assert params.rejoin.known_clearance_m == 0.02
     # Left unset, the known-map clearance is the planner's.
     assert params.approach.known_clearance_m == scenario.planner.clearance_m
+
+
+def test_smoothing_switch_reaches_the_planner_and_the_speed_profile():
+    from khepera_mj.task import REFERENCE_WHEEL_ACCEL_MPS2, plan_reference
+
+    base = load_scenario("paper-s1")
+    rough_plan, rough = plan_reference(base)
+    smooth_plan, smooth = plan_reference(apply_overrides(base, {"planner.smooth": True}))
+    assert rough_plan.method == "visibility" and rough.max_wheel_accel_mps2 is None
+    assert smooth_plan.method == "smoothed"
+    assert smooth.max_wheel_accel_mps2 == REFERENCE_WHEEL_ACCEL_MPS2
+    assert smooth_plan.max_sharpness_1pm2 <= base.planner.sharpness_1pm2
+    # The paper's planner ignores the switch: route and timing as without it.
+    paper = {"planner.shortcut": False}
+    paper_plan, paper_ref = plan_reference(apply_overrides(base, paper))
+    both_plan, both_ref = plan_reference(apply_overrides(base, {**paper, "planner.smooth": True}))
+    assert both_plan.method == "paper" and both_ref.max_wheel_accel_mps2 is None
+    assert both_plan.control_points.tobytes() == paper_plan.control_points.tobytes()
+    assert both_ref.duration_s == paper_ref.duration_s

@@ -16,7 +16,7 @@ from planners.smoothing import (
     fit_spline_control_points,
     smooth_corners,
 )
-from planners.visibility import TangentPath
+from planners.visibility import TangentPath, tangent_path
 from planners.world import Box, WorldMap
 
 SHARPNESS = 100.0  # 1/m^2
@@ -185,10 +185,14 @@ def test_default_route_is_smooth_short_and_clear(case):
     params = PlannerParams()
     result = plan(case.world, case.start_xy, case.goal_xy, params, np.random.default_rng(0))
     assert result.method == "smoothed"
-    assert result.ratio <= 1.01
     spline = result.spline()
     u, pts = dense_samples(spline, 0.001)
-    assert case.world.clearance(pts).min() >= params.margin_m - 1e-9
+    clearance = case.world.clearance(pts).min()
+    assert clearance >= params.margin_m - 1e-9
+    # Within 1 % of the shortest path at the clearance the route keeps (the margin plus the
+    # hug's slack, as for the unsmoothed route), and within 5 % of the one at the bare margin.
+    assert result.ratio <= 1.05
+    assert result.length_m <= 1.01 * _optimum_at(case, clearance)
     sharp = np.abs(curvature_derivative(spline, u))
     assert sharp.max() <= params.sharpness_1pm2
     assert result.max_sharpness_1pm2 == pytest.approx(sharp.max())
@@ -196,6 +200,26 @@ def test_default_route_is_smooth_short_and_clear(case):
     kappa = curvature(spline, u)
     steps = np.hypot(*np.diff(pts, axis=0).T)
     assert np.all(np.abs(np.diff(kappa)) <= params.sharpness_1pm2 * steps * 1.05 + 1e-9)
+
+
+def _optimum_at(case, clearance_m: float) -> float:
+    return tangent_path(case.world, case.start_xy, case.goal_xy, clearance_m).length_m
+
+
+def test_the_smoothed_route_keeps_the_clearance_of_the_unsmoothed_one():
+    # Switching smoothing on changes the curvature, not the clearance: both routes keep the
+    # margin plus (up to the hug spline's cut) the same slack, and nearly the same length.
+    case = MAPS[1]
+    smooth = plan(case.world, case.start_xy, case.goal_xy, PlannerParams(),
+                  np.random.default_rng(0))  # fmt: skip
+    rough = plan(case.world, case.start_xy, case.goal_xy, PlannerParams(sharpness_1pm2=None),
+                 np.random.default_rng(0))  # fmt: skip
+    slack = PlannerParams().hug_slack_m
+    margin = PlannerParams().margin_m
+    assert smooth.method == "smoothed" and rough.method == "visibility"
+    assert smooth.min_clearance_m >= rough.min_clearance_m - 1e-9
+    assert smooth.min_clearance_m == pytest.approx(margin + slack, abs=1e-4)
+    assert smooth.length_m == pytest.approx(rough.length_m, rel=2e-3)
 
 
 def test_the_paper_route_and_the_unsmoothed_option_are_what_they_were():
@@ -221,5 +245,6 @@ def test_a_wall_end_route_is_smoothed_at_the_default_sharpness():
     world = WorldMap(3.0, 3.0, (Box(1.0, 0.0, 1.1, 2.0, "wall"),))
     result = plan(world, (0.5, 0.5), (1.6, 0.5), PlannerParams(), np.random.default_rng(0))
     assert result.method == "smoothed"
-    assert result.ratio <= 1.01
+    optimum = tangent_path(world, (0.5, 0.5), (1.6, 0.5), result.min_clearance_m).length_m
+    assert result.length_m <= 1.01 * optimum
     assert result.max_sharpness_1pm2 <= PlannerParams().sharpness_1pm2
