@@ -87,9 +87,9 @@ class PlannerSection:
     clearance_m: float = setting(0.05, key="clearance", low=0.0)
     shortcut: bool = True
     # Clothoid corners of bounded sharpness, with shortcut only. Off by default for now: the
-    # smoothed route keeps its clearance, but with it 3 of the 30 built-in runs enter an
-    # inflated region after an avoidance or touch the moving obstacle (README, "Smoothed
-    # routes", for the causes).
+    # smoothed route keeps its clearance, but with it 5 of the 30 built-in runs enter an
+    # inflated region after an avoidance or touch an obstacle (README, "Smoothed routes", for
+    # the causes).
     smooth: bool = False
     sharpness_1pm2: float = setting(250.0, key="sharpness", low=0.0, low_open=True)
 
