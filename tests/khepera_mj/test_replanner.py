@@ -99,7 +99,8 @@ def test_the_planner_can_skip_the_exact_optimum():
     exact = plan(
         WORLD, (0.3, 0.3), (2.7, 0.3), PlannerParams(node_count=30), np.random.default_rng(1)
     )
-    assert exact.method == "visibility" and exact.ratio >= 1.0
+    # With the exact optimum the planner's default route is its smoothed hug.
+    assert exact.method == "smoothed" and exact.ratio >= 1.0
     with pytest.raises(ValueError, match="exact_optimum"):
         PlannerParams(exact_optimum="no")
     skipping = replanner(exact_optimum=False).replan(np.array([0.85, 1.0]))
