@@ -53,8 +53,14 @@ def _check(world, start, goal, params, seed):
         FAILURES.append(str(err))
         return
     spline = result.spline()
-    np.testing.assert_array_equal(spline(0.0), np.asarray(start))
-    np.testing.assert_allclose(spline(1.0), np.asarray(goal), atol=1e-12)
+    # The first and last control points are the start and goal exactly, but scipy evaluates the
+    # clamped end's basis by de Boor's recursion, a product of knot-difference ratios that rounds
+    # to 1 - 2^-53 for some knot spacings (201 control points: (1/t4) * t4 = 1 - 1.1e-16), so the
+    # spline's end is the point to within an ulp or two, not bit for bit.
+    np.testing.assert_allclose(spline(0.0), np.asarray(start), rtol=0.0, atol=1e-12)
+    np.testing.assert_allclose(spline(1.0), np.asarray(goal), rtol=0.0, atol=1e-12)
+    np.testing.assert_array_equal(result.control_points[0], np.asarray(start))
+    np.testing.assert_array_equal(result.control_points[-1], np.asarray(goal))
     _, pts = dense_samples(spline, 0.001)
     assert world.clearance(pts).min() >= MARGIN - 1e-9
     assert result.length_m >= result.optimal_length_m * (1.0 - 1e-9)
