@@ -64,6 +64,11 @@ NO_EVENTS = StepEvents()
 CONTROL_TIMESTEP_S = 0.02
 MAX_WHEEL_SPEED_MPS = 0.8
 REFERENCE_ACCEL_MPS2 = 0.3
+# The reference's bound on each wheel's rim acceleration (m/s^2): the same 0.3 m/s^2 as its
+# linear acceleration, about a ninth of what the motors can give (robot.MODELLED_ACCELERATION_MPS2,
+# 2.74 m/s^2 from Webots' Khepera IV motor "acceleration 130.45" rad/s^2 x 0.021 m), so that the
+# tracker keeps most of the motors' authority for its corrections.
+REFERENCE_WHEEL_ACCEL_MPS2 = REFERENCE_ACCEL_MPS2
 REFERENCE_YAW_RATE_RADPS = 1.5
 #: What the ``navigator_mode`` observation reads when the navigator does not drive
 #: (``autopilot=False``); otherwise it reads a :class:`~khepera_mj.navigation.Mode` value.
@@ -95,6 +100,7 @@ def planner_params(scenario: Scenario) -> PlannerParams:
         robot_radius_m=KHEPERA_IV.body_radius_m,
         clearance_m=scenario.planner.clearance_m,
         shortcut=scenario.planner.shortcut,
+        sharpness_1pm2=scenario.planner.sharpness_1pm2 if scenario.planner.smooth else None,
         # The default bounds only the automatic doubling; a count asked for is always allowed
         # (the scenario format caps it: MAX_PLANNER_NODES).
         max_node_count=max(PlannerParams.max_node_count, nodes),
@@ -106,11 +112,17 @@ def plan_reference(scenario: Scenario) -> tuple[Plan, ReferenceTrajectory]:
     params = planner_params(scenario)
     rng = np.random.default_rng(scenario.planner.seed)
     result = plan(scenario.known_map, scenario.start_pose[:2], scenario.goal_xy_m, params, rng)
+    smoothed = result.method == "smoothed"
     trajectory = ReferenceTrajectory.from_control_points(
         result.control_points,
         speed_mps=scenario.navigator.speed_mps,
         max_accel_mps2=REFERENCE_ACCEL_MPS2,
         max_yaw_rate_radps=REFERENCE_YAW_RATE_RADPS,
+        # The wheel bound comes with the smoothed route: on the hug's curvature ramps (sharpness
+        # in the thousands of 1/m^2) it would make the reference crawl through every corner, and
+        # the paper's route stays as the paper times it.
+        max_wheel_accel_mps2=REFERENCE_WHEEL_ACCEL_MPS2 if smoothed else None,
+        wheel_base_m=KHEPERA_IV.wheel_base_m if smoothed else None,
     )
     return result, trajectory
 
