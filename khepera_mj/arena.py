@@ -21,6 +21,7 @@ from functools import cached_property
 
 from dm_control import composer
 
+from khepera_mj.geometry import OBSTACLE_CONAFFINITY
 from khepera_mj.props import MOVING_RGBA, ShuttleObstacle
 from khepera_mj.scenario import Scenario
 from khepera_mj.shapes import add_shape_geom, shape_centre, shape_shifted
@@ -136,6 +137,7 @@ class MazeArena(composer.Arena):
                 pos=(cx, cy, half_h),
                 size=(sx, sy, half_h),
                 rgba=WALL_RGBA,
+                conaffinity=OBSTACLE_CONAFFINITY,
             )
             for wall_name, (cx, cy, sx, sy) in walls.items()
         ]

@@ -21,6 +21,13 @@ IR_ANGLES_RAD = tuple(math.radians(45.0 * i) for i in range(8))
 US_ANGLES_RAD = tuple(math.radians(a) for a in (-90.0, -45.0, 0.0, 45.0, 90.0))
 IR_MAX_RANGE_M = 0.25
 US_MAX_RANGE_M = 2.0
+#: The robot's shell (a capsule whose caps reach below the floor) collides only with geoms
+#: whose ``conaffinity`` has this bit; the floor has not, walls and obstacles have
+#: (:data:`OBSTACLE_CONAFFINITY`). The bit is the shell's ``contype`` in the MJCF model.
+SHELL_COLLISION_BIT = 2
+#: ``conaffinity`` of every wall and obstacle geom: the wheels and casters (bit 1) and the
+#: shell (:data:`SHELL_COLLISION_BIT`) touch it.
+OBSTACLE_CONAFFINITY = 1 | SHELL_COLLISION_BIT
 
 
 def _check_positive(owner: str, name: str, value: object) -> None:

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 
+from khepera_mj.geometry import OBSTACLE_CONAFFINITY
 from planners.world import Box, Circle
 
 
@@ -47,6 +48,9 @@ def footprint_radius(shape: Box | Circle) -> float:
 def add_shape_geom(parent, name: str, shape: Box | Circle, half_height_m: float, rgba, z_m: float):
     """Adds a box or cylinder geom of ``shape``'s footprint to the MJCF element ``parent``.
 
+    Its ``conaffinity`` is :data:`~khepera_mj.geometry.OBSTACLE_CONAFFINITY`: the robot's shell
+    collides with it.
+
     Args:
         parent: An MJCF body (or worldbody) element.
         name: The geom's name.
@@ -70,6 +74,7 @@ def add_shape_geom(parent, name: str, shape: Box | Circle, half_height_m: float,
                 half_height_m,
             ),
             rgba=rgba,
+            conaffinity=OBSTACLE_CONAFFINITY,
         )
     return parent.add(
         "geom",
@@ -78,4 +83,5 @@ def add_shape_geom(parent, name: str, shape: Box | Circle, half_height_m: float,
         pos=(shape.x_m, shape.y_m, z_m),
         size=(shape.radius_m, half_height_m),
         rgba=rgba,
+        conaffinity=OBSTACLE_CONAFFINITY,
     )

@@ -66,9 +66,16 @@
       <!-- 0.540 kg in all: 0.520 kg here plus two 0.010 kg wheels. CoM on the wheel axis. -->
       <inertial pos="0 0 0.025" mass="0.52" diaginertia="7.59e-4 7.59e-4 1.274e-3"/>
 
-      <!-- Shell: d 0.140 m, from 0.005 m (ground clearance) to 0.058 m (overall height). -->
-      <geom name="shell_collision" class="collision" type="cylinder" size="0.07 0.0265"
-            pos="0 0 0.0315"/>
+      <!-- Shell: d 0.140 m, from 0.005 m (ground clearance) to 0.058 m (overall height).
+           A capsule (radius 0.07, straight part 0.005-0.058 m): against walls and crates it is
+           the cylinder's footprint, with MuJoCo's analytic capsule-box and capsule-capsule
+           colliders instead of the general convex one. Its caps reach below the floor and
+           above the shell, so it collides only with geoms whose conaffinity has bit 2
+           (khepera_mj.geometry.SHELL_COLLISION_BIT: the arena's walls and obstacles), never
+           with the floor. solref 0.004 (solmix 1000: the shell's value wins) keeps a push
+           at 0.8 m/s under 0.3 mm deep; the default 0.02 let it sink 2 mm. -->
+      <geom name="shell_collision" class="collision" type="capsule" size="0.07 0.0265"
+            pos="0 0 0.0315" contype="2" conaffinity="2" solref="0.004 1" solmix="1000"/>
       <geom name="shell_band_visual" class="visual" size="0.07 0.00525" pos="0 0 0.01025"
             material="shell_band"/>
       <geom name="shell_top_visual" class="visual" size="0.0695 0.02125" pos="0 0 0.03675"

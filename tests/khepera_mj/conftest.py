@@ -45,6 +45,7 @@ def _build_world(robot=None, floor_friction=1.0, boxes=()):
     """
     from dm_control import mjcf
 
+    from khepera_mj.geometry import OBSTACLE_CONAFFINITY
     from khepera_mj.robot import KheperaIV
 
     robot = robot if robot is not None else KheperaIV()
@@ -58,7 +59,14 @@ def _build_world(robot=None, floor_friction=1.0, boxes=()):
         friction=[floor_friction, 0.005, 0.0001],
     )
     for i, (pos, size) in enumerate(boxes):
-        root.worldbody.add("geom", name=f"box_{i}", type="box", pos=pos, size=size)
+        root.worldbody.add(
+            "geom",
+            name=f"box_{i}",
+            type="box",
+            pos=pos,
+            size=size,
+            conaffinity=OBSTACLE_CONAFFINITY,
+        )
     frame = root.attach(robot.mjcf_model)
     frame.add("freejoint")
     physics = mjcf.Physics.from_mjcf_model(root)
