@@ -1,7 +1,7 @@
 """The on-line phase's settings, grouped by the component that reads them.
 
 :class:`NavigatorParams` nests one frozen dataclass per component (``perception``,
-``avoidance``, ``rejoin``, ``approach``, ``yield_``, ``progress``, ``replan``, ``shield``);
+``avoidance``, ``rejoin``, ``approach``, ``yield_``, ``tracks``, ``progress``, ``replan``, ``shield``);
 each field is read by exactly one of them. Distances are in m, angles in rad, times in s, as
 the names say. Every group validates itself in ``__post_init__`` through :func:`check_fields`
 (a ``ValueError`` naming ``Group.field`` and what was expected).
@@ -282,6 +282,52 @@ class YieldParams:
 
 
 @dataclasses.dataclass(frozen=True)
+class TrackParams:
+    """Obstacle tracks; read by :class:`~khepera_mj.navigation.tracks.ObstacleTracker`.
+
+    Attributes:
+        cluster_m: Unexpected points of one period this close together (chained) are one
+            obstacle.
+        gate_m: A cluster is associated with a track whose predicted centre is at most this
+            far, plus the track's extent, from the cluster's centre.
+        measurement_m: Standard deviation of a cluster's centre (m): the rays hit different
+            parts of a surface from one period to the next.
+        initial_speed_mps: Standard deviation of a new track's velocity (m/s).
+        accel_mps2: Standard deviation of the acceleration the constant-velocity model
+            leaves out (m/s^2): how quickly a track's velocity may change (a shuttle turning
+            back, a mover that stops).
+        extent_gain: How much of a new extent measurement a track takes each period (the
+            extent is never smaller than this period's).
+        confirm_hits: A track is confirmed once seen in this many periods.
+        coast_s: A confirmed track unseen for this long dies (it coasts until then).
+        tentative_coast_s: A tentative track unseen for this long dies.
+        moving_mps: A track moves when its speed is above this...
+        moving_sigmas: ...and above this many standard deviations of its speed estimate.
+    """
+
+    cluster_m: float = 0.12
+    gate_m: float = 0.15
+    measurement_m: float = 0.03
+    initial_speed_mps: float = 0.5
+    accel_mps2: float = 0.5
+    extent_gain: float = 0.1
+    confirm_hits: int = 3
+    coast_s: float = 1.0
+    tentative_coast_s: float = 0.1
+    moving_mps: float = 0.04
+    moving_sigmas: float = 1.0
+
+    def __post_init__(self) -> None:
+        check_fields(
+            self,
+            positive=("cluster_m", "measurement_m", "initial_speed_mps", "accel_mps2"),
+            at_least={"confirm_hits": 1},
+        )
+        if self.extent_gain > 1.0:
+            raise ValueError(f"TrackParams.extent_gain: expected <= 1, got {self.extent_gain!r}")
+
+
+@dataclasses.dataclass(frozen=True)
 class ProgressParams:
     """Stall and loop detection; read by :mod:`khepera_mj.navigation.progress`.
 
@@ -349,6 +395,7 @@ class NavigatorParams:
         rejoin: How tracking resumes after it.
         approach: The approach to the goal when the reference runs out.
         yield_: Moving obstacles and the yield to them (``yield`` in scenario files).
+        tracks: Obstacle tracks (clustering, association, the constant-velocity filter).
         progress: Stall and loop detection.
         replan: Replanning after a stall.
         shield: The safety shield applied to the navigator's command (``enabled=False``
@@ -360,6 +407,7 @@ class NavigatorParams:
     rejoin: RejoinParams = RejoinParams()
     approach: GoalApproachParams = GoalApproachParams()
     yield_: YieldParams = YieldParams()
+    tracks: TrackParams = TrackParams()
     progress: ProgressParams = ProgressParams()
     replan: ReplanParams = ReplanParams()
     shield: ShieldParams = ShieldParams()  # noqa: RUF009 (frozen: sharing it is safe)

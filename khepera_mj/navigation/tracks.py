@@ -1,0 +1,237 @@
+"""Obstacle tracks: the unexpected points of each period as objects with a velocity.
+
+Each control period :meth:`ObstacleTracker.update`
+
+1. clusters the period's unexpected points (single linkage: points within ``cluster_m`` of
+   one another belong to one obstacle),
+2. predicts every track to now with a constant-velocity model,
+3. associates clusters with tracks (optimal assignment on the distance between a cluster's
+   centre and a track's predicted centre, gated at ``gate_m`` plus the track's extent),
+4. corrects each associated track with a Kalman filter on its position (the state is
+   ``x, y, vx, vy``; the measurement is the cluster's centre) and its extent (how far the
+   cluster's points reach from its centre, smoothed),
+5. starts a tentative track on every cluster left over, confirms a track after
+   ``confirm_hits`` updates, lets an unseen confirmed track coast for ``coast_s`` and drops
+   it after that (an unseen tentative track goes after ``tentative_coast_s``).
+
+Static and moving obstacles go through the same path: a static one is a track whose velocity
+stays near zero. A track counts as *moving* when its speed is above ``moving_mps`` and above
+``moving_sigmas`` standard deviations of its own estimate. The filter is a few lines of numpy
+(no well-kept 2-D constant-velocity tracker fits a 13-ray robot better); the assignment is
+``scipy.optimize.linear_sum_assignment``.
+
+Pure numpy/scipy, world frame (x, y in m, t in s).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import enum
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+from scipy.sparse.csgraph import connected_components
+
+from khepera_mj.navigation.params import TrackParams
+
+
+class TrackState(enum.Enum):
+    """Where a track is in its life."""
+
+    TENTATIVE = "tentative"  # seen fewer than confirm_hits times
+    CONFIRMED = "confirmed"  # seen this period
+    COASTING = "coasting"  # confirmed, not seen this period: predicted on
+    DEAD = "dead"  # unseen too long (never returned by the tracker)
+
+
+@dataclasses.dataclass(frozen=True)
+class Track:
+    """One obstacle as the tracker estimates it now (world frame).
+
+    Attributes:
+        track_id: A number that stays with the obstacle while it is tracked.
+        state: Its :class:`TrackState`.
+        position_m: The centre of its seen surface (2,), m.
+        velocity_mps: Its velocity (2,), m/s.
+        covariance: The filter's state covariance (4, 4): x, y (m), vx, vy (m/s).
+        radius_m: How far its seen points reach from the centre (m): its extent.
+        hits: How many periods it was seen in.
+        last_seen_s: When it was last seen (s).
+        moving: Whether its velocity is significant (see the module docstring).
+    """
+
+    track_id: int
+    state: TrackState
+    position_m: np.ndarray
+    velocity_mps: np.ndarray
+    covariance: np.ndarray
+    radius_m: float
+    hits: int
+    last_seen_s: float
+    moving: bool
+
+    @property
+    def speed_mps(self) -> float:
+        return float(np.hypot(*self.velocity_mps))
+
+    def predict(self, times_s: np.ndarray) -> np.ndarray:
+        """Predicted centres (K, 2) at ``times_s`` (K,) seconds from now (constant velocity)."""
+        t = np.asarray(times_s, dtype=float).reshape(-1, 1)
+        return self.position_m[None, :] + t * self.velocity_mps[None, :]
+
+
+def cluster_points(points: np.ndarray, link_m: float) -> list[np.ndarray]:
+    """Groups points (N, 2) whose single-linkage chains have links of at most ``link_m``.
+
+    Returns:
+        The index arrays of the clusters, in the order of their first point.
+    """
+    points = np.asarray(points, dtype=float).reshape(-1, 2)
+    if len(points) == 0:
+        return []
+    gaps = np.hypot(*(points[:, None, :] - points[None, :, :]).transpose(2, 0, 1))
+    _, labels = connected_components(gaps <= link_m, directed=False)
+    _, first = np.unique(labels, return_index=True)
+    return [np.flatnonzero(labels == labels[i]) for i in sorted(first)]
+
+
+class _Filter:
+    """One track's constant-velocity Kalman filter and bookkeeping (mutable, internal)."""
+
+    def __init__(self, track_id: int, centre: np.ndarray, radius: float, time_s: float, p):
+        self.track_id = track_id
+        self.x = np.array([centre[0], centre[1], 0.0, 0.0])
+        self.P = np.diag([p.measurement_m**2] * 2 + [p.initial_speed_mps**2] * 2)
+        self.radius = radius
+        self.hits = 1
+        self.time_s = time_s  # the time the state refers to
+        self.last_seen_s = time_s
+        self.confirmed = False
+
+    def predict(self, time_s: float, accel: float) -> None:
+        dt = time_s - self.time_s
+        if dt <= 0:
+            return
+        F = np.eye(4)
+        F[0, 2] = F[1, 3] = dt
+        G = np.array([[0.5 * dt * dt, 0.0], [0.0, 0.5 * dt * dt], [dt, 0.0], [0.0, dt]])
+        self.x = F @ self.x
+        self.P = F @ self.P @ F.T + accel**2 * (G @ G.T)
+        self.time_s = time_s
+
+    def correct(self, centre: np.ndarray, radius: float, time_s: float, p) -> None:
+        H = np.zeros((2, 4))
+        H[0, 0] = H[1, 1] = 1.0
+        S = H @ self.P @ H.T + np.eye(2) * p.measurement_m**2
+        K = self.P @ H.T @ np.linalg.inv(S)
+        self.x = self.x + K @ (centre - H @ self.x)
+        self.P = (np.eye(4) - K @ H) @ self.P
+        self.radius = max(radius, (1.0 - p.extent_gain) * self.radius + p.extent_gain * radius)
+        self.hits += 1
+        self.last_seen_s = time_s
+        if self.hits >= p.confirm_hits:
+            self.confirmed = True
+
+
+class ObstacleTracker:
+    """Tracks of the unexpected obstacles, one :meth:`update` per control period.
+
+    Args:
+        params: The ``tracks`` settings.
+    """
+
+    def __init__(self, params: TrackParams) -> None:
+        self.params = params
+        self.reset()
+
+    def reset(self) -> None:
+        """No tracks."""
+        self._filters: list[_Filter] = []
+        self._next_id = 0
+        self._time_s = -np.inf
+        self._seen_ids: set[int] = set()
+
+    @property
+    def tracks(self) -> list[Track]:
+        """The live tracks (tentative, confirmed and coasting), as of the last update."""
+        return [self._snapshot(f) for f in self._filters]
+
+    def confirmed(self) -> list[Track]:
+        """The confirmed tracks, seen this period or coasting."""
+        return [t for t in self.tracks if t.state is not TrackState.TENTATIVE]
+
+    def moving(self) -> list[Track]:
+        """The confirmed tracks whose velocity is significant."""
+        return [t for t in self.confirmed() if t.moving]
+
+    def update(self, points: np.ndarray, time_s: float) -> list[Track]:
+        """Clusters this period's unexpected points (N, 2), associates and filters.
+
+        Args:
+            points: The period's unexpected points, world frame (m).
+            time_s: Episode time (s), not decreasing.
+
+        Returns:
+            The live tracks after the update (see :attr:`tracks`).
+        """
+        p = self.params
+        points = np.asarray(points, dtype=float).reshape(-1, 2)
+        self._time_s = float(time_s)
+        for f in self._filters:
+            f.predict(time_s, p.accel_mps2)
+        clusters = cluster_points(points, p.cluster_m)
+        centres = np.array([points[c].mean(axis=0) for c in clusters]).reshape(-1, 2)
+        radii = np.array(
+            [float(np.hypot(*(points[c] - points[c].mean(axis=0)).T).max()) for c in clusters]
+        )
+        assigned_clusters: set[int] = set()
+        self._seen_ids = set()
+        if self._filters and len(clusters):
+            predicted = np.array([f.x[:2] for f in self._filters])
+            cost = np.hypot(*(predicted[:, None, :] - centres[None, :, :]).transpose(2, 0, 1))
+            gate = p.gate_m + np.array([f.radius for f in self._filters])[:, None]
+            big = 1e6
+            rows, cols = linear_sum_assignment(np.where(cost <= gate, cost, big))
+            for r, c in zip(rows, cols, strict=True):
+                if cost[r, c] <= gate[r, 0]:
+                    self._filters[r].correct(centres[c], radii[c], time_s, p)
+                    assigned_clusters.add(int(c))
+                    self._seen_ids.add(self._filters[r].track_id)
+        kept = []
+        for f in self._filters:
+            unseen = time_s - f.last_seen_s
+            limit = p.coast_s if f.confirmed else p.tentative_coast_s
+            if unseen <= limit:
+                kept.append(f)
+        self._filters = kept
+        for c in range(len(clusters)):
+            if c not in assigned_clusters:
+                f = _Filter(self._next_id, centres[c], radii[c], time_s, p)
+                self._next_id += 1
+                self._filters.append(f)
+                self._seen_ids.add(f.track_id)
+        return self.tracks
+
+    def _snapshot(self, f: _Filter) -> Track:
+        p = self.params
+        if not f.confirmed:
+            state = TrackState.TENTATIVE
+        elif f.track_id in self._seen_ids:
+            state = TrackState.CONFIRMED
+        else:
+            state = TrackState.COASTING
+        velocity = f.x[2:].copy()
+        speed = float(np.hypot(*velocity))
+        sigma = float(np.sqrt(max(np.trace(f.P[2:, 2:]) / 2.0, 0.0)))
+        moving = f.confirmed and speed > p.moving_mps and speed > p.moving_sigmas * sigma
+        return Track(
+            track_id=f.track_id,
+            state=state,
+            position_m=f.x[:2].copy(),
+            velocity_mps=velocity,
+            covariance=f.P.copy(),
+            radius_m=float(f.radius),
+            hits=f.hits,
+            last_seen_s=f.last_seen_s,
+            moving=bool(moving),
+        )
