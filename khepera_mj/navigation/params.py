@@ -1,7 +1,8 @@
 """The on-line phase's settings, grouped by the component that reads them.
 
 :class:`NavigatorParams` nests one frozen dataclass per component (``perception``,
-``avoidance``, ``rejoin``, ``approach``, ``yield_``, ``tracks``, ``progress``, ``replan``, ``shield``);
+``avoidance``, ``rejoin``, ``approach``, ``yield_``, ``tracks``, ``progress``, ``replan``,
+``shield``);
 each field is read by exactly one of them. Distances are in m, angles in rad, times in s, as
 the names say. Every group validates itself in ``__post_init__`` through :func:`check_fields`
 (a ``ValueError`` naming ``Group.field`` and what was expected).

@@ -111,7 +111,7 @@ def test_a_coasting_track_is_predicted_on_and_picked_up_again():
 
 
 def test_bad_params_name_the_field():
-    with pytest.raises(ValueError, match="TrackParams.cluster_m"):
+    with pytest.raises(ValueError, match=r"TrackParams\.cluster_m"):
         TrackParams(cluster_m=0.0)
-    with pytest.raises(ValueError, match="TrackParams.extent_gain"):
+    with pytest.raises(ValueError, match=r"TrackParams\.extent_gain"):
         TrackParams(extent_gain=1.5)
