@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -30,6 +31,10 @@ from planners.world import WorldMap
 
 if TYPE_CHECKING:
     from khepera_mj.navigation.navigator import NavigatorStep
+    from khepera_mj.navigation.tracks import Track
+
+#: Towards an obstacle faster than this (m/s) counts as driving into it (passive safety).
+APPROACH_MPS = 0.02
 
 
 @dataclasses.dataclass(frozen=True)
@@ -92,6 +97,34 @@ def predicted_positions(
     return np.column_stack((x + chord * np.cos(heading), y + chord * np.sin(heading)))
 
 
+def time_to_collision(
+    relative_position_m: np.ndarray, relative_velocity_mps: np.ndarray, radius_m: float
+) -> float:
+    """When two discs in straight-line relative motion first touch (exact).
+
+    Args:
+        relative_position_m: The other's centre relative to this one's (2,), m.
+        relative_velocity_mps: The other's velocity relative to this one's (2,), m/s.
+        radius_m: The sum of the two radii (m): they touch at this distance.
+
+    Returns:
+        The earliest time >= 0 (s) at which the centres are ``radius_m`` apart: 0 when they
+        already overlap, ``inf`` when they never touch.
+    """
+    p = np.asarray(relative_position_m, dtype=float)
+    v = np.asarray(relative_velocity_mps, dtype=float)
+    c = float(p @ p) - radius_m**2
+    if c <= 0.0:
+        return 0.0
+    a, b = float(v @ v), float(p @ v)
+    if a == 0.0 or b >= 0.0:  # at rest relative to each other, or moving apart
+        return math.inf
+    disc = b * b - a * c
+    if disc < 0.0:
+        return math.inf
+    return (-b - math.sqrt(disc)) / a
+
+
 def shield(
     pose: np.ndarray,
     wheels: WheelSpeeds,
@@ -101,13 +134,17 @@ def shield(
     moving_points: np.ndarray | None = None,
     moving_velocity_mps: np.ndarray | None = None,
     geometry: RobotGeometry = KHEPERA_IV,
+    tracks: Sequence[Track] = (),
 ) -> tuple[WheelSpeeds, float]:
     """Scales the commanded linear speed down until the predicted arc stays clear.
 
     Static points are checked over ``horizon_s``. Points of an obstacle seen moving (with its
-    estimated velocity) are predicted forward over ``moving_horizon_s``; when no scaled
-    command keeps clear of them, the robot gets out of the way: of "stop", "back off" and
-    "go on at full speed" it takes the one that keeps the largest predicted clearance.
+    estimated velocity) and moving obstacle tracks (centre, velocity, extent) are predicted
+    forward over ``moving_horizon_s``; the shield never lets through a command whose
+    predicted arc comes within the stop distance plus ``moving_margin_m`` of them. When no
+    scaled command keeps clear, the robot gets out of the way (passive safety): of "stop",
+    "back off" and "go on", those that do not drive towards a mover within reach faster
+    than :data:`APPROACH_MPS`, it takes the one that keeps the largest predicted clearance.
 
     Args:
         pose: ``(x_m, y_m, heading_rad)``, world frame.
@@ -118,6 +155,7 @@ def shield(
         moving_points: Points (M, 2) of an obstacle seen moving, or ``None``.
         moving_velocity_mps: Its estimated velocity (2,), world frame (m/s).
         geometry: The robot's body radius and wheel base.
+        tracks: Moving obstacle tracks (:class:`~khepera_mj.navigation.tracks.Track`).
 
     Returns:
         The wheel speeds to send and the fraction of the linear speed that was kept (1.0 when
@@ -126,18 +164,17 @@ def shield(
     base = geometry.wheel_base_m
     v, w = unicycle_from_wheel_speeds(wheels, base)
     needed = geometry.body_radius_m + params.stop_distance_m
-    moving = moving_points is not None and len(moving_points) > 0
+    movers = _movers(moving_points, moving_velocity_mps, tracks)
+    moving = bool(movers)
+    times_m = np.linspace(0.0, params.moving_horizon_s, 4 * params.samples)
 
     def clearance_for(v_try: float) -> tuple[float, float]:
         times = np.linspace(params.horizon_s / params.samples, params.horizon_s, params.samples)
         static = _clearance(predicted_positions(pose, v_try, w, times), points, known_map).min()
         if not moving:
             return static, np.inf
-        times_m = np.linspace(0.0, params.moving_horizon_s, 4 * params.samples)
         robot = predicted_positions(pose, v_try, w, times_m)
-        future = moving_points[None, :, :] + times_m[:, None, None] * moving_velocity_mps
-        gaps = np.hypot(*(robot[:, None, :] - future).transpose(2, 0, 1))
-        return static, float(gaps.min())
+        return static, min(_gap(robot, times_m, *m) for m in movers)
 
     if v == 0.0 and not moving:
         return wheels, 1.0
@@ -153,15 +190,54 @@ def shield(
             break
     if not moving:
         return wheel_speeds_from_unicycle(0.0, w, base), 0.0
+    # Passive safety: no command keeps clear of what moves; get out of its way without
+    # driving into anything.
     best_v, best = 0.0, -np.inf
     for v_try in (0.0, -params.escape_speed_mps, params.escape_speed_mps):
         static, dynamic = clearance_for(v_try)
         if static < min(needed, here):
             continue
+        if v_try != 0.0 and _drives_into(pose, v_try, movers, needed + params.moving_margin_m):
+            continue
         if dynamic > best + 1e-6:
             best_v, best = v_try, dynamic
     fraction = best_v / v if v != 0.0 else 0.0
     return wheel_speeds_from_unicycle(best_v, w, base), float(fraction)
+
+
+def _movers(
+    moving_points, moving_velocity_mps, tracks
+) -> list[tuple[np.ndarray, np.ndarray, float]]:
+    """What moves, as (points (M, 2), velocity (2,), extent m) each."""
+    movers = []
+    if moving_points is not None and len(moving_points) > 0:
+        movers.append((np.asarray(moving_points, float), np.asarray(moving_velocity_mps), 0.0))
+    for track in tracks:
+        movers.append((track.position_m[None, :], track.velocity_mps, track.radius_m))
+    return movers
+
+
+def _gap(robot: np.ndarray, times_s: np.ndarray, points, velocity, extent_m: float) -> float:
+    """Smallest distance (m) from the robot's predicted centres (K, 2) at ``times_s`` to the
+    mover's points predicted at constant velocity, less its extent."""
+    future = points[None, :, :] + times_s[:, None, None] * velocity
+    gaps = np.hypot(*(robot[:, None, :] - future).transpose(2, 0, 1))
+    return float(gaps.min()) - extent_m
+
+
+def _drives_into(pose: np.ndarray, v_mps: float, movers, reach_m: float) -> bool:
+    """Whether driving at ``v_mps`` along the heading closes on a mover that is within
+    ``reach_m`` plus one second of closing, faster than :data:`APPROACH_MPS`."""
+    heading = np.array([math.cos(pose[2]), math.sin(pose[2])])
+    for points, _velocity, extent in movers:
+        rel = points - pose[:2]
+        distance = np.hypot(*rel.T) - extent
+        k = int(np.argmin(distance))
+        towards = rel[k] / max(float(np.hypot(*rel[k])), 1e-9)
+        closing = v_mps * float(heading @ towards)
+        if closing > APPROACH_MPS and distance[k] < reach_m + closing:
+            return True
+    return False
 
 
 class SafetyShield:
@@ -207,6 +283,7 @@ class SafetyShield:
             percept.moving_points,
             percept.moving_velocity_mps,
             self.geometry,
+            percept.moving_tracks,
         )
         if kept == 0.0 and step.view is not None:
             wheels = self._unstick(wheels, step.view.prefer_side)

@@ -28,6 +28,7 @@ from khepera_mj.navigation.perception import Percept, Perception
 from khepera_mj.navigation.progress import LoopDetector, ProgressChecker
 from khepera_mj.navigation.reference import Alignment, ReferenceFollower
 from khepera_mj.navigation.replanner import Replanner
+from khepera_mj.navigation.tracks import ObstacleTracker
 from planners.roadmap import PlannerParams
 from planners.trajectory import ReferenceTrajectory, TrajectorySample
 from planners.world import WorldMap
@@ -175,7 +176,9 @@ class Navigator:
         self.geometry = geometry
         radius = geometry.body_radius_m
         self.moving = MovingObstacles(p.yield_)
-        self.perception = Perception(known_map, geometry.sensors, p.perception, self.moving)
+        self.perception = Perception(
+            known_map, geometry.sensors, p.perception, self.moving, ObstacleTracker(p.tracks)
+        )
         self.yielding = YieldDecision(p.yield_)
         self.reference = ReferenceFollower(
             trajectory, known_map, goal_xy_m, radius, p.rejoin, p.approach

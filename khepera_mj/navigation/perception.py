@@ -25,6 +25,7 @@ import numpy as np
 from khepera_mj.geometry import SensorLayout
 from khepera_mj.navigation.moving import MovingObstacles, pairwise
 from khepera_mj.navigation.params import PerceptionParams
+from khepera_mj.navigation.tracks import ObstacleTracker, Track
 from planners.world import WorldMap
 
 #: A new hit this close (m) to a remembered point refreshes it instead of piling up.
@@ -45,6 +46,8 @@ class Percept:
             and both edge rays (the reading may come from anywhere in the cone).
         moving_points: The cluster of this period's hits seen moving, or ``None``.
         moving_velocity_mps: Its estimated velocity (2,), or ``None``.
+        tracks: The obstacle tracks after this period's update (static and moving, see
+            :mod:`~khepera_mj.navigation.tracks`); empty without a tracker.
     """
 
     ranges_m: np.ndarray
@@ -54,6 +57,12 @@ class Percept:
     cone_points: np.ndarray
     moving_points: np.ndarray | None
     moving_velocity_mps: np.ndarray | None
+    tracks: tuple[Track, ...] = ()
+
+    @property
+    def moving_tracks(self) -> tuple[Track, ...]:
+        """The confirmed tracks whose velocity is significant."""
+        return tuple(t for t in self.tracks if t.moving)
 
 
 class ObstacleMemory:
@@ -188,6 +197,8 @@ class Perception:
         layout: Rangefinder placement.
         params: Perception settings.
         moving: The moving-obstacle tracker whose motion and sweep the memory is carved by.
+        tracker: The obstacle tracker fed with each period's unexpected points (``None``:
+            no tracks).
     """
 
     def __init__(
@@ -196,7 +207,9 @@ class Perception:
         layout: SensorLayout,
         params: PerceptionParams,
         moving: MovingObstacles,
+        tracker: ObstacleTracker | None = None,
     ) -> None:
+        self.tracker = tracker
         self.known_map = known_map
         self.layout = layout
         self.params = params
@@ -206,8 +219,10 @@ class Perception:
         self._fans = layout.beam_half_angles_rad
 
     def reset(self) -> None:
-        """Nothing remembered (the moving-obstacle tracker is reset by its owner)."""
+        """Nothing remembered, no tracks (the moving-obstacle tracker is reset by its owner)."""
         self.memory.clear()
+        if self.tracker is not None:
+            self.tracker.reset()
 
     def hit_points(self, pose: Sequence[float], ranges_m: np.ndarray) -> np.ndarray:
         """World-frame points (N, 2) of the finite readings (IR first, then ultrasonic)."""
@@ -300,6 +315,7 @@ class Perception:
 
             self.memory.carve(pose, ranges_m, forget=swept if tracing else None)
         sweep.forget(time_s)
+        tracks = () if self.tracker is None else tuple(self.tracker.update(seen, time_s))
         self.memory.remember(seen, time_s, xy)
         memory = self.memory.points
         if len(sweep):
@@ -313,6 +329,7 @@ class Perception:
             cone_points=self.cone_points(pose, ranges_m, unexpected),
             moving_points=moving_points,
             moving_velocity_mps=moving_velocity,
+            tracks=tracks,
         )
 
 

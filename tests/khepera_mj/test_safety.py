@@ -117,3 +117,62 @@ def test_shield_and_geometry_settings_are_validated():
         RobotGeometry(wheel_base_m=-0.1)
     with pytest.raises(ValueError, match="ir_beam_half_angle_rad"):
         SensorLayout(ir_beam_half_angle_rad=math.pi)
+
+
+def test_time_to_collision_on_exact_cases():
+    from khepera_mj.safety import time_to_collision
+
+    # Head on: 1 m apart closing at 0.5 m/s, touching at 0.2 m: (1 - 0.2) / 0.5 = 1.6 s.
+    assert time_to_collision(np.array([1.0, 0.0]), np.array([-0.5, 0.0]), 0.2) == pytest.approx(1.6)
+    # Offset by 0.1 m, closing along x: touch where dx^2 + 0.1^2 = 0.2^2.
+    dx = math.sqrt(0.2**2 - 0.1**2)
+    assert time_to_collision(np.array([1.0, 0.1]), np.array([-0.5, 0.0]), 0.2) == pytest.approx(
+        (1.0 - dx) / 0.5
+    )
+    assert time_to_collision(np.array([1.0, 0.3]), np.array([-0.5, 0.0]), 0.2) == math.inf
+    assert time_to_collision(np.array([1.0, 0.0]), np.array([0.5, 0.0]), 0.2) == math.inf
+    assert time_to_collision(np.array([1.0, 0.0]), np.zeros(2), 0.2) == math.inf
+    assert time_to_collision(np.array([0.1, 0.0]), np.array([0.5, 0.0]), 0.2) == 0.0
+    # Grazing: passes exactly at 0.2 m.
+    assert time_to_collision(np.array([1.0, 0.2]), np.array([-0.5, 0.0]), 0.2) == pytest.approx(2.0)
+
+
+def _track(position, velocity, radius=0.05):
+    from khepera_mj.navigation.tracks import Track, TrackState
+
+    return Track(
+        track_id=0, state=TrackState.CONFIRMED, position_m=np.asarray(position, float),
+        velocity_mps=np.asarray(velocity, float), covariance=np.eye(4) * 1e-4,
+        radius_m=radius, hits=20, last_seen_s=0.0, moving=True,
+    )  # fmt: skip
+
+
+@pytest.mark.parametrize("side", [1.0, -1.0])
+def test_a_mover_aimed_at_a_robot_at_rest_makes_it_back_away_never_drive_into_it(side):
+    """Coming at the front, the robot backs off; coming at its back, it drives away forward;
+    either way it never closes on the mover."""
+    pose = np.array([1.0, 1.0, 0.0])
+    track = _track((1.0 + side * 0.4, 1.0), (-side * 0.3, 0.0))
+    out, _ = shield(
+        pose, WheelSpeeds(0.0, 0.0), np.zeros((0, 2)), None, ShieldParams(), tracks=[track]
+    )
+    v, _ = unicycle_from_wheel_speeds(out)
+    assert v * side < -0.1  # away from the mover
+
+
+def test_the_shield_never_lets_the_robot_drive_into_a_predicted_collision():
+    """A mover crossing 0.5 m ahead at 0.2 m/s, timed to meet the robot: full speed ahead is
+    cut so that the predicted arcs keep the stop distance and margin."""
+    params = ShieldParams()
+    pose = np.array([0.0, 0.0, 0.0])
+    track = _track((0.35, -0.35), (0.0, 0.3))  # reaches (0.35, 0) in about 1.2 s
+    out, kept = shield(
+        pose, wheel_speeds_from_unicycle(0.3, 0.0), np.zeros((0, 2)), None, params, tracks=[track]
+    )
+    v, _ = unicycle_from_wheel_speeds(out)
+    assert kept < 1.0
+    times = np.linspace(0.0, params.moving_horizon_s, 200)
+    robot = predicted_positions(pose, v, 0.0, times)
+    mover = track.predict(times)
+    gap = np.hypot(*(robot - mover).T).min() - track.radius_m - R
+    assert gap >= params.stop_distance_m  # a little less than the margin on a finer grid
