@@ -64,12 +64,20 @@ def summary_line(metrics: dict[str, Any], series: dict[str, Any], scenario) -> s
         status += ")"
     return (
         f"{m['scenario']} ({m['tracker']} + {m['avoider']}): {status}; "
-        f"contacts {m['collisions']}, tracking_rmse {_mm(m['tracking_rmse_m'])} "
+        f"contacts {_contacts(m)}, tracking_rmse {_mm(m['tracking_rmse_m'])} "
         f"(to the reference point, while tracking), cross_track_rmse "
         f"{_mm(m['cross_track_rmse_m'])} (to the planned path, whole run), "
         f"avoiding {m['avoidance_time_s']:.1f} s, replans {m['replans']}, "
         f"wall time {m['wall_time_s']:.1f} s"
     )
+
+
+def _contacts(m: dict[str, Any]) -> str:
+    """``N`` or, with any, ``N (A at fault, P passive)``."""
+    total = m["collisions"]
+    if not total or "at_fault_contacts" not in m:
+        return f"{total}"
+    return f"{total} ({m['at_fault_contacts']} at fault, {m['passive_contacts']} passive)"
 
 
 def _mm(value: float | None) -> str:
@@ -81,6 +89,8 @@ COMPARE_COLUMNS: tuple[tuple[str, str, float, int, str], ...] = (
     ("reached", "reached_goal", 1.0, 0, "reached the goal within the time limit"),
     ("time_s", "travel_time_s", 1.0, 1, "time to reach the goal (s); - if missed"),
     ("contacts", "collisions", 1.0, 0, "contact events with walls or obstacles"),
+    ("at_fault", "at_fault_contacts", 1.0, 0, "of them, the robot drove into (> 0.02 m/s)"),
+    ("passive", "passive_contacts", 1.0, 0, "of them, the robot at rest or moving away was hit"),
     (
         "tracking_rmse_mm",
         "tracking_rmse_m",

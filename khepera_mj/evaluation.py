@@ -209,7 +209,9 @@ def compute_metrics(
     reference's (v_r, w_r) ask for: what a tracker that followed it exactly would show.
     ``physics_error`` is MuJoCo's message when the physics went unstable and ended the episode
     (else None); ``left_arena`` is true when the robot's centre left the arena (the episode
-    ends there too).
+    ends there too). ``collisions`` counts contact events, ``at_fault_contacts`` those the
+    robot drove into (towards the contact faster than 0.02 m/s at the onset) and
+    ``passive_contacts`` the others (see :mod:`khepera_mj.contacts`).
     """
     scenario = task.scenario
     t = series["time_s"]
@@ -266,6 +268,8 @@ def compute_metrics(
         "episode_time_s": round(float(t[-1]), 6) if len(t) else 0.0,
         "final_goal_distance_m": goal_error,
         "collisions": int(task.contact_events),
+        "at_fault_contacts": int(task.contact_kinds[0]),
+        "passive_contacts": int(task.contact_kinds[1]),
         "min_clearance_m": float(series["clearance_m"].min()) if len(t) else math.nan,
         "path_length_m": float(steps.sum()),
         "reference_length_m": float(task.trajectory.length_m),

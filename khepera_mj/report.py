@@ -109,6 +109,9 @@ def _group_stats(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
         "collision_rate": (
             sum(1 for r in collided if r["collisions"] > 0) / len(collided) if collided else None
         ),
+        # Totals of the two kinds (rows written before the kinds existed have neither).
+        "at_fault_contacts": sum(int(r.get("at_fault_contacts") or 0) for r in collided),
+        "passive_contacts": sum(int(r.get("passive_contacts") or 0) for r in collided),
     }
     for metric in SPREAD_METRICS:
         values = [r.get(metric) for r in ok]
@@ -174,6 +177,8 @@ def format_summary(table: Sequence[Mapping[str, Any]]) -> str:
         "success %",
         "collisions",
         "collided %",
+        "at fault",
+        "passive",
         "tracking_rmse mm [IQR]",
         "travel s [IQR]",
     )
@@ -189,6 +194,8 @@ def format_summary(table: Sequence[Mapping[str, Any]]) -> str:
                 num(e["success_rate"], 100, 0),
                 num(e["collisions_mean"], 1, 2),
                 num(e["collision_rate"], 100, 0),
+                str(e["at_fault_contacts"]),
+                str(e["passive_contacts"]),
                 f"{num(e['tracking_rmse_m_median'], 1000)} [{num(e['tracking_rmse_m_iqr'], 1000)}]",
                 f"{num(e['travel_time_s_median'])} [{num(e['travel_time_s_iqr'])}]",
             )
@@ -206,7 +213,9 @@ def format_summary(table: Sequence[Mapping[str, Any]]) -> str:
     lines += [
         "",
         "key: success %: episodes that reached the goal; collisions: mean contact events per "
-        "episode; collided %: episodes with a contact; tracking_rmse: median over the episodes "
+        "episode; collided %: episodes with a contact; at fault / passive: contact events in all "
+        "(the robot drove into the obstacle faster than 0.02 m/s / it was at rest or moving "
+        "away); tracking_rmse: median over the episodes "
         "of the RMS distance to the reference point while tracking (mm), [inter-quartile "
         "range]; travel s: median time to the goal of the episodes that reached it",
     ]

@@ -499,7 +499,9 @@ class NavigationTask(composer.Task):
             # Pushed through a wall (a fast mover): nothing after this is navigation.
             self.left_arena_at_s = float(physics.data.time)
         clearance = self._clearance(physics, pose)
-        self._new_contacts = self._contacts.update(physics, clearance)
+        forward_mps, _ = self._robot.get_velocity(physics)
+        velocity = forward_mps * np.array([math.cos(pose[2]), math.sin(pose[2])])
+        self._new_contacts = self._contacts.update(physics, clearance, pose[:2], velocity)
         self.records.append(
             StepRecord(
                 time_s=float(physics.data.time),
@@ -530,6 +532,11 @@ class NavigationTask(composer.Task):
     def contact_events(self) -> int:
         """Contact events of the robot with walls and obstacles so far this episode."""
         return self._contacts.events
+
+    @property
+    def contact_kinds(self) -> tuple[int, int]:
+        """The contact events so far as (at fault, passive): see :mod:`khepera_mj.contacts`."""
+        return self._contacts.at_fault, self._contacts.passive
 
     def get_reward(self, physics) -> float:
         """Metres of progress this control period, minus ``contact_penalty`` per new contact.

@@ -41,3 +41,26 @@ def test_an_overlap_without_a_listed_contact_counts_once(build_world):
     assert counter.update(physics, 0.01) == 0
     assert counter.update(physics, -0.001) == 1
     assert counter.events == 2
+
+
+def test_an_event_is_at_fault_when_the_robot_moves_towards_the_contact(build_world):
+    physics, robot, root = build_world(boxes=[BOX])
+    counter = _counter(physics, robot, root)
+    touching = (0.25 - 0.07 + 0.002, 0.0)
+    robot.set_pose(physics, *touching, 0.0)
+    physics.forward()
+    counter.update(physics, -0.002, touching, (0.1, 0.0))  # driving into the box's face
+    assert (counter.events, counter.at_fault, counter.passive) == (1, 1, 0)
+    robot.set_pose(physics, 0.0, 0.0, 0.0)
+    physics.forward()
+    counter.update(physics, 0.1, (0.0, 0.0), (0.0, 0.0))
+    robot.set_pose(physics, *touching, 0.0)
+    physics.forward()
+    counter.update(physics, -0.002, touching, (0.01, 0.3))  # sliding along it, barely towards
+    robot.set_pose(physics, 0.0, 0.0, 0.0)
+    physics.forward()
+    counter.update(physics, 0.1, (0.0, 0.0), (0.0, 0.0))
+    robot.set_pose(physics, *touching, 0.0)
+    physics.forward()
+    counter.update(physics, -0.002, touching, (-0.1, 0.0))  # backing away when it touches
+    assert (counter.events, counter.at_fault, counter.passive) == (3, 1, 2)

@@ -425,7 +425,8 @@ def test_summary_numbers_on_hand_made_rows():
     text = format_summary(table)
     assert "by physics.friction" in text
     cells = [line.split() for line in text.splitlines()]
-    # controller, value, episodes, errors, success %, collisions, collided %, RMSE, travel.
+    # controller, value, episodes, errors, success %, collisions, collided %, at fault,
+    # passive (rows without the kinds count 0), RMSE, travel.
     assert [
         "smc+fuzzy",
         "1.0",
@@ -434,12 +435,28 @@ def test_summary_numbers_on_hand_made_rows():
         "75",
         "1.00",
         "50",
+        "0",
+        "0",
         "25.0",
         "[17.5]",
         "52.0",
         "[2.0]",
     ] in cells
-    assert ["smc+fuzzy", "0.1", "2", "1", "0", "2.00", "100", "200.0", "[0.0]", "-", "[-]"] in cells
+    assert [
+        "smc+fuzzy",
+        "0.1",
+        "2",
+        "1",
+        "0",
+        "2.00",
+        "100",
+        "0",
+        "0",
+        "200.0",
+        "[0.0]",
+        "-",
+        "[-]",
+    ] in cells
 
 
 def test_report_cli_and_figures(tmp_path, capsys):
