@@ -160,6 +160,7 @@ class MazeArena(composer.Arena):
                     height_m=obstacle_height_m,
                     name=f"moving_{i}",
                     rgba=MOVING_RGBA,
+                    pause_s=item.moving.pause_s,
                 )
                 prop.attach_to(self)
                 self.moving_obstacles.append(prop)

@@ -36,21 +36,27 @@ class ShuttlePath:
         path_m: Waypoints (N, 2) in the world frame (m), N >= 2 (N = 1 or a path of zero
             length stands still).
         speed_mps: Speed along the path (m/s), >= 0.
+        pause_s: Time (s) it stands still at either end before setting off, >= 0: at the
+            first waypoint from time 0, then at the last, and so on (a stop-and-go mover).
 
     Raises:
-        ValueError: If the path is not an (N, 2) array of finite numbers or the speed is
-            negative or not finite.
+        ValueError: If the path is not an (N, 2) array of finite numbers or the speed or the
+            pause is negative or not finite.
     """
 
-    def __init__(self, path_m, speed_mps: float) -> None:
+    def __init__(self, path_m, speed_mps: float, pause_s: float = 0.0) -> None:
         path = np.asarray(path_m, dtype=float)
         if path.ndim != 2 or path.shape[0] < 1 or path.shape[1] != 2 or not np.isfinite(path).all():
             raise ValueError(f"path_m: expected (N, 2) finite waypoints (m), got {path_m!r}")
         speed = float(speed_mps)
         if not (math.isfinite(speed) and speed >= 0.0):
             raise ValueError(f"speed_mps: expected a finite number >= 0, got {speed_mps!r}")
+        pause = float(pause_s)
+        if not (math.isfinite(pause) and pause >= 0.0):
+            raise ValueError(f"pause_s: expected a finite number >= 0, got {pause_s!r}")
         self.path_m = path
         self.speed_mps = speed
+        self.pause_s = pause
         # Segment lengths once here, and the per-call search and interpolation on Python
         # floats (bisect, not numpy on scalars): it runs before every physics step, and gives
         # the same IEEE results as the numpy form it replaced.
@@ -68,14 +74,33 @@ class ShuttlePath:
         if total <= 0.0:
             x, y = self._points[0]
             return float(x), float(y)
-        s = (self.speed_mps * time_s) % (2 * total)
-        if s > total:
-            s = 2 * total - s
+        if self.pause_s > 0.0:
+            s = self._arclength_with_pauses(time_s, total)
+        else:
+            s = (self.speed_mps * time_s) % (2 * total)
+            if s > total:
+                s = 2 * total - s
         cumulative, lengths = self._cumulative, self._lengths
         i = min(max(bisect.bisect_right(cumulative, s) - 1, 0), len(lengths) - 1)
         frac = (s - cumulative[i]) / lengths[i] if lengths[i] > 0 else 0.0
         (x, y), (dx, dy) = self._points[i], self._segments[i]
         return x + frac * dx, y + frac * dy
+
+    def _arclength_with_pauses(self, time_s: float, total: float) -> float:
+        """Where along the path (m) a mover that waits ``pause_s`` at either end is."""
+        if self.speed_mps <= 0.0:
+            return 0.0
+        leg = total / self.speed_mps
+        t = time_s % (2.0 * (self.pause_s + leg))
+        if t < self.pause_s:
+            return 0.0
+        t -= self.pause_s
+        if t < leg:
+            return self.speed_mps * t
+        t -= leg
+        if t < self.pause_s:
+            return total
+        return total - self.speed_mps * (t - self.pause_s)
 
 
 def position_on_shuttle(path_m: np.ndarray, speed_mps: float, time_s: float) -> tuple[float, float]:
@@ -105,6 +130,7 @@ class ShuttleObstacle(composer.Entity):
         path_m: Waypoints (N, 2) of the shuttle in the world frame (m).
         speed_mps: Speed along the path (m/s).
         height_m: Height of the obstacle (m); it stands on the floor.
+        pause_s: Time it stands still at either end of the path (s).
         name: Model name, also the prefix of its elements once attached.
         rgba: Colour.
 
@@ -120,13 +146,14 @@ class ShuttleObstacle(composer.Entity):
         height_m: float,
         name: str = "shuttle",
         rgba: tuple[float, float, float, float] = MOVING_RGBA,
+        pause_s: float = 0.0,
     ) -> None:
         if not isinstance(shape, Box | Circle):
             raise ValueError(f"shape: expected a Box or a Circle, got {shape!r}")
         height = float(height_m)
         if not (math.isfinite(height) and height > 0.0):
             raise ValueError(f"height_m: expected a finite number > 0, got {height_m!r}")
-        self.shuttle = ShuttlePath(path_m, speed_mps)
+        self.shuttle = ShuttlePath(path_m, speed_mps, pause_s)
         self.shape = shape
         self.footprint_radius_m = footprint_radius(shape)
         self.height_m = height

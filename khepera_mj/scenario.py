@@ -54,10 +54,14 @@ class MovingSpec:
     Attributes:
         path_m: Waypoints (world frame, m) the obstacle's centre travels along, at least two.
         speed_mps: Travel speed along the path (m/s); it turns back at either end.
+        pause_s: How long it stands still at either end before it sets off (s), >= 0: it
+            waits at the first waypoint from the episode start, travels to the last one,
+            waits there, comes back, and so on (0: it shuttles without a stop).
     """
 
     path_m: tuple[tuple[float, float], ...]
     speed_mps: float
+    pause_s: float = 0.0
 
 
 @dataclasses.dataclass(frozen=True)
@@ -269,7 +273,7 @@ def _shape(entry: Mapping[str, Any], where: str) -> Box | Circle:
 
 def _moving(value: Any, where: str, arena: tuple[float, float]) -> MovingSpec:
     table = _table(value, where)
-    _check_keys(table, where, ("path", "speed"))
+    _check_keys(table, where, ("path", "speed", "pause_s"))
     if "path" not in table or "speed" not in table:
         raise ScenarioError(f"{where}: expected both 'path' and 'speed'")
     raw_path = table["path"]
@@ -283,7 +287,10 @@ def _moving(value: Any, where: str, arena: tuple[float, float]) -> MovingSpec:
                 f"[0, {arena[0]:g}] x [0, {arena[1]:g}]"
             )
     speed = _number(table["speed"], f"{where}.speed", positive=True)
-    return MovingSpec(path_m=path, speed_mps=speed)
+    pause = (
+        _number(table["pause_s"], f"{where}.pause_s", nonneg=True) if "pause_s" in table else 0.0
+    )
+    return MovingSpec(path_m=path, speed_mps=speed, pause_s=pause)
 
 
 _TOP_KEYS = (
@@ -582,6 +589,8 @@ def to_toml_data(scenario: Scenario) -> dict[str, Any]:
                 "path": [list(p) for p in item.moving.path_m],
                 "speed": item.moving.speed_mps,
             }
+            if item.moving.pause_s:
+                entry["moving"]["pause_s"] = item.moving.pause_s
         unexpected.append(entry)
     data = {
         "name": scenario.name,

@@ -128,3 +128,46 @@ def test_the_arena_builds_one_prop_per_moving_obstacle():
         np.testing.assert_array_equal(prop.shuttle.path_m, item.moving.path_m)
         assert prop.shuttle.speed_mps == item.moving.speed_mps
         assert prop.geom in arena.unexpected_geoms
+
+
+def test_a_shuttle_with_a_pause_waits_at_either_end():
+    from khepera_mj.props import ShuttlePath
+
+    path = ShuttlePath([(0.0, 0.0), (1.0, 0.0)], 0.5, pause_s=2.0)  # 2 s per leg
+    assert path.position_at(0.0) == (0.0, 0.0)
+    assert path.position_at(1.99) == (0.0, 0.0)  # waiting at the start
+    assert path.position_at(3.0) == pytest.approx((0.5, 0.0))
+    assert path.position_at(4.5) == pytest.approx((1.0, 0.0))  # waiting at the far end
+    assert path.position_at(7.0) == pytest.approx((0.5, 0.0))  # on its way back
+    assert path.position_at(8.5) == pytest.approx((0.0, 0.0))  # waiting again
+    with pytest.raises(ValueError, match="pause_s"):
+        ShuttlePath([(0.0, 0.0), (1.0, 0.0)], 0.5, pause_s=-1.0)
+
+
+def test_a_scenario_with_several_movers_and_a_pause_round_trips(tmp_path):
+    from khepera_mj.scenario import ScenarioError
+    from khepera_mj.worlds.writer import scenario_toml as scenario_to_toml
+
+    text = """
+name = "two-movers"
+[arena]
+size = [2.0, 1.0]
+[[unexpected]]
+circle = [0.8, 0.2, 0.05]
+moving = { path = [[0.8, 0.2], [0.8, 0.8]], speed = 0.2, pause_s = 1.5 }
+[[unexpected]]
+circle = [1.4, 0.8, 0.05]
+moving = { path = [[1.4, 0.8], [1.4, 0.2]], speed = 0.1 }
+[start]
+pose = [0.2, 0.5, 0.0]
+[goal]
+position = [1.8, 0.5]
+"""
+    (tmp_path / "s.toml").write_text(text, encoding="utf-8")
+    scenario = load_scenario(tmp_path / "s.toml")
+    assert [u.moving.pause_s for u in scenario.unexpected] == [1.5, 0.0]
+    (tmp_path / "t.toml").write_text(scenario_to_toml(scenario), encoding="utf-8")
+    assert load_scenario(tmp_path / "t.toml").unexpected == scenario.unexpected
+    (tmp_path / "bad.toml").write_text(text.replace("pause_s = 1.5", "pause_s = -1"), "utf-8")
+    with pytest.raises(ScenarioError, match=r"unexpected\[0\]\.moving\.pause_s"):
+        load_scenario(tmp_path / "bad.toml")
