@@ -101,7 +101,12 @@ def add_command(sub: Any) -> None:
         "movers along it and writes a scenario file whose [meta] table holds the difficulty "
         "metrics. The same seed and options give the same file, byte for byte.",
     )
-    p.add_argument("kind", choices=KINDS, help="the kind of world: maze, clutter or rooms")
+    p.add_argument(
+        "kind",
+        choices=KINDS,
+        help="the kind of world: maze, clutter, rooms, or builtin (a built-in scenario's map "
+        "with movers of its own)",
+    )
     p.add_argument("--seed", type=int, required=True, metavar="N", help="map seed (>= 0)")
     p.add_argument("-o", "--output", metavar="WORLD.toml", help="output file (default: stdout)")
     p.add_argument("--name", help="scenario name (default: KIND-sSEED)")
@@ -117,7 +122,7 @@ def add_command(sub: Any) -> None:
                 help=option.help + kinds,
             )
         elif option.kind_of_value == "choice":
-            p.add_argument(flag, dest=name, choices=PLACEMENTS, help=option.help + kinds)
+            p.add_argument(flag, dest=name, choices=option.choices, help=option.help + kinds)
         else:
             p.add_argument(
                 flag,

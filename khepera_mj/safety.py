@@ -49,7 +49,8 @@ class ShieldParams:
         scales: Fractions of the commanded linear speed tried, largest first.
         moving_horizon_s: How far ahead a moving obstacle's motion is predicted (s).
         moving_margin_m: Extra clearance kept from a moving obstacle (m).
-        escape_speed_mps: Speed of the "back off" and "go on" escapes (m/s).
+        escape_speed_mps: Top speed of the "back off" and "go on" escapes (m/s), tried at a
+            third, two thirds and all of it (passive safety, see :func:`shield`).
         unstick_turn_radps: While avoiding, with the way ahead blocked (nothing of the linear
             speed let through) and hardly any turn asked for, the robot turns in place at this
             rate (rad/s) instead.
@@ -191,18 +192,30 @@ def shield(
     if not moving:
         return wheel_speeds_from_unicycle(0.0, w, base), 0.0
     # Passive safety: no command keeps clear of what moves; get out of its way without
-    # driving into anything.
-    best_v, best = 0.0, -np.inf
-    for v_try in (0.0, -params.escape_speed_mps, params.escape_speed_mps):
+    # driving into anything: of the escapes (standing still, backing off or going on at each
+    # of the escape speeds) those that keep clear of the static obstacles and do not close on
+    # a mover, the one whose predicted clearance is largest (any that keeps the stop distance
+    # and margin will do: then the one nearest the command).
+    safe = needed + params.moving_margin_m
+    best_v, best = 0.0, (-np.inf, 0.0)
+    for v_try in _escapes(params.escape_speed_mps):
         static, dynamic = clearance_for(v_try)
         if static < min(needed, here):
             continue
-        if v_try != 0.0 and _drives_into(pose, v_try, movers, needed + params.moving_margin_m):
+        if v_try != 0.0 and _drives_into(pose, v_try, movers, safe):
             continue
-        if dynamic > best + 1e-6:
-            best_v, best = v_try, dynamic
+        score = (min(dynamic, safe), -abs(v_try - v))
+        if score > best:
+            best_v, best = v_try, score
     fraction = best_v / v if v != 0.0 else 0.0
     return wheel_speeds_from_unicycle(best_v, w, base), float(fraction)
+
+
+def _escapes(speed_mps: float) -> tuple[float, ...]:
+    """Linear speeds tried when nothing else keeps clear: at rest first, then backing off and
+    going on at a third, two thirds and all of ``speed_mps``."""
+    steps = (speed_mps / 3.0, 2.0 * speed_mps / 3.0, speed_mps)
+    return (0.0, *(sign * s for s in steps for sign in (-1.0, 1.0)))
 
 
 def _movers(

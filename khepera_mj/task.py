@@ -104,13 +104,17 @@ def plan_reference(scenario: Scenario) -> tuple[Plan, ReferenceTrajectory]:
     params = planner_params(scenario)
     rng = np.random.default_rng(scenario.planner.seed)
     result = plan(scenario.known_map, scenario.start_pose[:2], scenario.goal_xy_m, params, rng)
-    trajectory = ReferenceTrajectory.from_control_points(
+    return result, reference_of(result, scenario.navigator.speed_mps)
+
+
+def reference_of(result: Plan, speed_mps: float) -> ReferenceTrajectory:
+    """A plan's route time-parametrised as an episode's reference is (speed m/s)."""
+    return ReferenceTrajectory.from_control_points(
         result.control_points,
-        speed_mps=scenario.navigator.speed_mps,
+        speed_mps=speed_mps,
         max_accel_mps2=REFERENCE_ACCEL_MPS2,
         max_yaw_rate_radps=REFERENCE_YAW_RATE_RADPS,
     )
-    return result, trajectory
 
 
 @dataclasses.dataclass

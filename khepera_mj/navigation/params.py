@@ -303,7 +303,10 @@ class TrackParams:
         coast_s: A confirmed track unseen for this long dies (it coasts until then).
         tentative_coast_s: A tentative track unseen for this long dies.
         moving_mps: A track moves when its speed is above this...
-        moving_sigmas: ...and above this many standard deviations of its speed estimate.
+        moving_sigmas: ...and above this many standard deviations of its speed estimate...
+        evidence_s: ...and some of its points lay, within this long, where a ray had seen
+            through within ``ray_window_s`` before (space seen free that it came into).
+        ray_window_s: How long the rays are kept for that test (s).
     """
 
     cluster_m: float = 0.12
@@ -317,11 +320,19 @@ class TrackParams:
     tentative_coast_s: float = 0.1
     moving_mps: float = 0.04
     moving_sigmas: float = 1.0
+    evidence_s: float = 1.0
+    ray_window_s: float = 0.6
 
     def __post_init__(self) -> None:
         check_fields(
             self,
-            positive=("cluster_m", "measurement_m", "initial_speed_mps", "accel_mps2"),
+            positive=(
+                "cluster_m",
+                "measurement_m",
+                "initial_speed_mps",
+                "accel_mps2",
+                "ray_window_s",
+            ),
             at_least={"confirm_hits": 1},
         )
         if self.extent_gain > 1.0:

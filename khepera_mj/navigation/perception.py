@@ -25,7 +25,7 @@ import numpy as np
 from khepera_mj.geometry import SensorLayout
 from khepera_mj.navigation.moving import MovingObstacles, pairwise
 from khepera_mj.navigation.params import PerceptionParams
-from khepera_mj.navigation.tracks import ObstacleTracker, Track
+from khepera_mj.navigation.tracks import ObstacleTracker, RayHistory, Track
 from planners.world import WorldMap
 
 #: A new hit this close (m) to a remembered point refreshes it instead of piling up.
@@ -210,6 +210,7 @@ class Perception:
         tracker: ObstacleTracker | None = None,
     ) -> None:
         self.tracker = tracker
+        self.rays = RayHistory(tracker.params.ray_window_s) if tracker is not None else None
         self.known_map = known_map
         self.layout = layout
         self.params = params
@@ -223,6 +224,7 @@ class Perception:
         self.memory.clear()
         if self.tracker is not None:
             self.tracker.reset()
+            self.rays.clear()
 
     def hit_points(self, pose: Sequence[float], ranges_m: np.ndarray) -> np.ndarray:
         """World-frame points (N, 2) of the finite readings (IR first, then ultrasonic)."""
@@ -284,6 +286,21 @@ class Perception:
         py = y + origins[:, 1:] + reach * np.sin(fan)
         return np.column_stack((px.ravel(), py.ravel()))
 
+    def _track(
+        self, pose: np.ndarray, ranges_m: np.ndarray, seen: np.ndarray, time_s: float
+    ) -> tuple[Track, ...]:
+        """Updates the obstacle tracks with this period's unexpected points, each marked when
+        it lies where an earlier ray saw through; then keeps this period's rays (axes)."""
+        intrusions = self.rays.intrusions(seen, time_s)
+        tracks = tuple(self.tracker.update(seen, time_s, intrusions))
+        reach = np.where(np.isfinite(ranges_m), ranges_m, self.layout.max_ranges_m)
+        valid = reach > 0.0
+        bearing = pose[2] + self._angles[valid]
+        directions = np.column_stack((np.cos(bearing), np.sin(bearing)))
+        origins = pose[:2] + self.layout.rim_radius_m * directions
+        self.rays.add(origins, directions, reach[valid], time_s)
+        return tracks
+
     def perceive(self, pose: np.ndarray, ranges_m: np.ndarray, time_s: float) -> Percept:
         """This period's unexpected points, the memory updated with them.
 
@@ -315,7 +332,7 @@ class Perception:
 
             self.memory.carve(pose, ranges_m, forget=swept if tracing else None)
         sweep.forget(time_s)
-        tracks = () if self.tracker is None else tuple(self.tracker.update(seen, time_s))
+        tracks = () if self.tracker is None else self._track(pose, ranges_m, seen, time_s)
         self.memory.remember(seen, time_s, xy)
         memory = self.memory.points
         if len(sweep):

@@ -15,10 +15,13 @@ Each control period :meth:`ObstacleTracker.update`
    it after that (an unseen tentative track goes after ``tentative_coast_s``).
 
 Static and moving obstacles go through the same path: a static one is a track whose velocity
-stays near zero. A track counts as *moving* when its speed is above ``moving_mps`` and above
-``moving_sigmas`` standard deviations of its own estimate. The filter is a few lines of numpy
-(no well-kept 2-D constant-velocity tracker fits a 13-ray robot better); the assignment is
-``scipy.optimize.linear_sum_assignment``.
+stays near zero. The centre of the seen surface also slides while the robot drives or turns past
+a static obstacle (its rays sweep along the surface), so a velocity alone does not prove motion:
+a track counts as *moving* when its speed is above ``moving_mps`` and ``moving_sigmas`` standard
+deviations of its estimate **and** some of its points, within the last ``evidence_s``, lay where
+a ray had recently seen through (:class:`RayHistory`): something came into space seen free.
+The filter is a few lines of numpy (no well-kept 2-D constant-velocity tracker fits a 13-ray
+robot better); the assignment is ``scipy.optimize.linear_sum_assignment``.
 
 Pure numpy/scipy, world frame (x, y in m, t in s).
 """
@@ -107,6 +110,7 @@ class _Filter:
         self.time_s = time_s  # the time the state refers to
         self.last_seen_s = time_s
         self.confirmed = False
+        self.intruded_s = -np.inf  # when its points last lay in space recently seen free
 
     def predict(self, time_s: float, accel: float) -> None:
         dt = time_s - self.time_s
@@ -164,18 +168,27 @@ class ObstacleTracker:
         """The confirmed tracks whose velocity is significant."""
         return [t for t in self.confirmed() if t.moving]
 
-    def update(self, points: np.ndarray, time_s: float) -> list[Track]:
+    def update(
+        self, points: np.ndarray, time_s: float, intrusions: np.ndarray | None = None
+    ) -> list[Track]:
         """Clusters this period's unexpected points (N, 2), associates and filters.
 
         Args:
             points: The period's unexpected points, world frame (m).
             time_s: Episode time (s), not decreasing.
+            intrusions: Which of the points lie where a ray recently saw through (bool, N),
+                the evidence of motion (see :class:`RayHistory`); ``None``: none does.
 
         Returns:
             The live tracks after the update (see :attr:`tracks`).
         """
         p = self.params
         points = np.asarray(points, dtype=float).reshape(-1, 2)
+        intruded = (
+            np.zeros(len(points), dtype=bool)
+            if intrusions is None
+            else np.asarray(intrusions, dtype=bool).reshape(-1)
+        )
         self._time_s = float(time_s)
         for f in self._filters:
             f.predict(time_s, p.accel_mps2)
@@ -195,6 +208,8 @@ class ObstacleTracker:
             for r, c in zip(rows, cols, strict=True):
                 if cost[r, c] <= gate[r, 0]:
                     self._filters[r].correct(centres[c], radii[c], time_s, p)
+                    if intruded[clusters[c]].any():
+                        self._filters[r].intruded_s = float(time_s)
                     assigned_clusters.add(int(c))
                     self._seen_ids.add(self._filters[r].track_id)
         kept = []
@@ -207,6 +222,8 @@ class ObstacleTracker:
         for c in range(len(clusters)):
             if c not in assigned_clusters:
                 f = _Filter(self._next_id, centres[c], radii[c], time_s, p)
+                if intruded[clusters[c]].any():
+                    f.intruded_s = float(time_s)
                 self._next_id += 1
                 self._filters.append(f)
                 self._seen_ids.add(f.track_id)
@@ -223,7 +240,12 @@ class ObstacleTracker:
         velocity = f.x[2:].copy()
         speed = float(np.hypot(*velocity))
         sigma = float(np.sqrt(max(np.trace(f.P[2:, 2:]) / 2.0, 0.0)))
-        moving = f.confirmed and speed > p.moving_mps and speed > p.moving_sigmas * sigma
+        moving = (
+            f.confirmed
+            and speed > p.moving_mps
+            and speed > p.moving_sigmas * sigma
+            and self._time_s - f.intruded_s <= p.evidence_s
+        )
         return Track(
             track_id=f.track_id,
             state=state,
@@ -235,3 +257,54 @@ class ObstacleTracker:
             last_seen_s=f.last_seen_s,
             moving=bool(moving),
         )
+
+
+class RayHistory:
+    """The rays of the last ``window_s``: which new points lie where a ray saw through.
+
+    A point that lies within ``across_m`` of an earlier ray, more than ``short_m`` short of
+    where that ray ended (its hit, or its range when it saw nothing), and was seen at least
+    ``min_age_s`` after it, is in space that ray saw free: whatever is there now came in.
+
+    Args:
+        window_s: How long rays are kept (s).
+        min_age_s: How old a ray must be to count (s): a ray of the same period proves nothing.
+        across_m: Distance (m) from the ray's line within which a point lies on it...
+        short_m: ...and how far short of the ray's end it must be (m): range noise.
+    """
+
+    def __init__(
+        self, window_s: float, min_age_s: float = 0.1, across_m: float = 0.015,
+        short_m: float = 0.03,
+    ) -> None:  # fmt: skip
+        self.window_s, self.min_age_s = float(window_s), float(min_age_s)
+        self.across_m, self.short_m = float(across_m), float(short_m)
+        self.clear()
+
+    def clear(self) -> None:
+        """No rays."""
+        self._times = np.zeros(0)
+        self._origins = np.zeros((0, 2))
+        self._directions = np.zeros((0, 2))
+        self._reach = np.zeros(0)
+
+    def add(self, origins: np.ndarray, directions: np.ndarray, reach_m: np.ndarray, time_s: float):
+        """Keeps this period's rays: origins (K, 2), unit directions (K, 2), reach (K,) m."""
+        keep = self._times >= time_s - self.window_s
+        self._times = np.concatenate((self._times[keep], np.full(len(reach_m), float(time_s))))
+        self._origins = np.vstack((self._origins[keep], origins))
+        self._directions = np.vstack((self._directions[keep], directions))
+        self._reach = np.concatenate((self._reach[keep], reach_m))
+
+    def intrusions(self, points: np.ndarray, time_s: float) -> np.ndarray:
+        """Which of the points (N, 2) lie where a kept ray saw through (bool, N)."""
+        points = np.asarray(points, dtype=float).reshape(-1, 2)
+        old = (self._times <= time_s - self.min_age_s) & (self._times >= time_s - self.window_s)
+        if len(points) == 0 or not old.any():
+            return np.zeros(len(points), dtype=bool)
+        o, d, reach = self._origins[old], self._directions[old], self._reach[old]
+        rel = points[None, :, :] - o[:, None, :]
+        along = (rel * d[:, None, :]).sum(axis=2)
+        across = np.abs(rel[..., 0] * d[:, None, 1] - rel[..., 1] * d[:, None, 0])
+        inside = (along > 0.0) & (along < reach[:, None] - self.short_m)
+        return ((across < self.across_m) & inside).any(axis=0)

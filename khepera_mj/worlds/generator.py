@@ -94,9 +94,10 @@ def _finish(
     rng: np.random.Generator,
     name: str | None,
 ) -> Scenario:
-    from khepera_mj.task import planner_params
+    from khepera_mj.task import planner_params, reference_of
     from planners.roadmap import plan
 
+    planner = draw.facts.get("planner", planner)  # a built-in map keeps its own planner
     arena = draw.facts["arena_m"]
     margin = margin_m(planner.clearance_m)
     world = WorldMap(arena[0], arena[1], tuple(draw.known))
@@ -128,7 +129,11 @@ def _finish(
     route = result.trajectory(speed_mps=opts["speed"]).polyline(step_m=0.01)
     heading = math.atan2(route[1, 1] - route[0, 1], route[1, 0] - route[0, 0])
     statics = _place_unexpected(rng, opts, world, route, draw)
-    movers = _place_movers(rng, opts, world, route, draw, statics)
+    if _crossings_asked(opts):
+        reference = reference_of(result, opts["speed"])
+        movers = _place_crossing_movers(rng, opts, world, reference, draw, statics)
+    else:
+        movers = _place_movers(rng, opts, world, route, draw, statics)
     unexpected = tuple(UnexpectedObstacle(s) for s in statics) + movers
     sweeps = [Sweep(m.shape, m.moving.path_m) for m in movers if m.moving is not None]
     metrics = route_difficulty(world, route, ROBOT_RADIUS_M, statics, sweeps).as_dict()
@@ -142,6 +147,8 @@ def _finish(
     )
     meta: dict[str, Any] = {"generator": kind, "seed": seed}
     for key, value in opts.items():
+        if value is None:
+            continue  # an option left unset (TOML has no null)
         meta[key] = list(value) if isinstance(value, tuple) else value
     meta["known_obstacles"] = len(draw.known)
     meta["coverage"] = round(covered / (arena[0] * arena[1]), 4)
@@ -292,3 +299,98 @@ def _place_movers(
         else:
             raise Retry(f"no room for mover {k + 1} of {count} to cross the route")
     return tuple(movers)
+
+
+def _crossings_asked(opts: Mapping[str, Any]) -> bool:
+    """Whether any of the crossing options is set (else movers are placed as they always
+    were: across the route, setting off at once)."""
+    return (
+        opts["mover_timing"] is not None
+        or opts["mover_radius"] is not None
+        or tuple(opts["mover_angle"]) != (90.0, 90.0)
+    )
+
+
+def _place_crossing_movers(
+    rng: np.random.Generator,
+    opts: Mapping[str, Any],
+    world: WorldMap,
+    reference,
+    draw: Draw,
+    statics: Sequence[Circle],
+) -> tuple[UnexpectedObstacle, ...]:
+    """Movers that cross the route at an angle drawn from ``mover_angle``, with a radius from
+    ``mover_radius`` (or ``mover_size``) and a speed from ``mover_speed``; with
+    ``mover_timing`` each waits at its start (``pause_s``) so as to reach the route that many
+    seconds after the reference does (a negative time: before it). Movers never share a lane:
+    each one's path keeps clear of the paths of those placed before it (they would drive
+    through one another)."""
+    route = reference.polyline(step_m=0.01)
+    length = _route_length(route)
+    ends = np.array([draw.start_xy, draw.goal_xy])
+    solid = WorldMap(world.width_m, world.height_m, (*world.obstacles, *statics))
+    movers: list[UnexpectedObstacle] = []
+    lanes: list[tuple[np.ndarray, float]] = []  # (points along a placed mover's path, radius)
+    r_lo, r_hi = opts["mover_radius"] or (opts["mover_size"], opts["mover_size"])
+    a_lo, a_hi = opts["mover_angle"]
+    v_lo, v_hi = opts["mover_speed"]
+    for k in range(opts["movers"]):
+        for _ in range(60):
+            radius = round_m(rng.uniform(r_lo, r_hi))
+            s = float(rng.uniform(0.2 * length, 0.8 * length))
+            angle = math.radians(rng.uniform(a_lo, a_hi))
+            speed = round_m(rng.uniform(v_lo, v_hi)) if v_hi > v_lo else round_m(v_lo)
+            offset = rng.uniform(*opts["mover_timing"]) if opts["mover_timing"] else None
+            point, normal = _route_frame(route, s)
+            tangent = np.array([normal[1], -normal[0]])
+            direction = math.cos(angle) * tangent + math.sin(angle) * normal
+            if bool(rng.integers(2)):
+                direction = -direction
+            if float(solid.clearance(point[None])[0]) < radius + MIN_GAP_M:
+                continue
+            reach = []
+            for sign in (-1.0, 1.0):  # behind the crossing point (its start), then beyond
+                d = 0.0
+                while d < 0.6:
+                    probe = point + sign * (d + 0.01) * direction
+                    if float(solid.clearance(probe[None])[0]) < radius + MIN_GAP_M:
+                        break
+                    d += 0.01
+                reach.append(d)
+            back, ahead = reach
+            if back < 0.25 or ahead < 0.25:
+                continue
+            pause = 0.0
+            if offset is not None:
+                meet_s = reference.time_at_arclength(s) + offset
+                if meet_s <= 0.0:
+                    continue
+                back = min(back, speed * meet_s)  # set off at once from nearer if need be
+                pause = round_m(max(meet_s - back / speed, 0.0))
+                if back < 0.25:
+                    continue
+            a, b = point - back * direction, point + ahead * direction
+            path = ((round_m(a[0]), round_m(a[1])), (round_m(b[0]), round_m(b[1])))
+            samples = np.linspace(path[0], path[1], 60)
+            near_end = np.hypot(
+                samples[:, None, 0] - ends[None, :, 0], samples[:, None, 1] - ends[None, :, 1]
+            )
+            if float(near_end.min()) < ROBOT_RADIUS_M + radius + 0.2:
+                continue
+            if any(_shares_lane(samples, radius, lane, other) for lane, other in lanes):
+                continue
+            shape = Circle(path[0][0], path[0][1], radius, name=f"mover{k}")
+            movers.append(UnexpectedObstacle(shape, MovingSpec(path, speed, pause)))
+            lanes.append((samples, radius))
+            break
+        else:
+            raise Retry(f"no room for mover {k + 1} of {opts['movers']} to cross the route")
+    return tuple(movers)
+
+
+def _shares_lane(a: np.ndarray, radius_a: float, b: np.ndarray, radius_b: float) -> bool:
+    """Whether two movers' paths (points along each) run within touching distance of each
+    other over more than a fifth of either: the same lane, not a crossing."""
+    gaps = np.hypot(*(a[:, None, :] - b[None, :, :]).transpose(2, 0, 1))
+    touching = gaps < radius_a + radius_b + MIN_GAP_M
+    return bool(touching.any(axis=1).mean() > 0.2 or touching.any(axis=0).mean() > 0.2)

@@ -392,5 +392,24 @@ def _intervals(
     return pieces
 
 
-DRAWERS = {"maze": _draw_maze, "clutter": _draw_clutter, "rooms": _draw_rooms}
+def _draw_builtin(rng: np.random.Generator, opts: Mapping[str, Any], margin: float) -> Draw:
+    """A built-in scenario's arena, known obstacles, start and goal (nothing is drawn)."""
+    from khepera_mj.scenario import load_scenario
+
+    del rng, margin
+    scenario = load_scenario(opts["map"])
+    return Draw(
+        list(scenario.known),
+        tuple(scenario.start_pose[:2]),
+        tuple(scenario.goal_xy_m),
+        {"arena_m": tuple(scenario.arena_size_m), "planner": scenario.planner},
+    )
+
+
+DRAWERS = {
+    "maze": _draw_maze,
+    "clutter": _draw_clutter,
+    "rooms": _draw_rooms,
+    "builtin": _draw_builtin,
+}
 """Kind -> its drawing function ``(rng, options, margin_m) -> Draw``."""

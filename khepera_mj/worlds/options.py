@@ -14,10 +14,10 @@ from collections.abc import Mapping
 from typing import Any
 
 from khepera_mj.errors import UserInputError
-from khepera_mj.scenario import ROBOT_RADIUS_M, PlannerSection
+from khepera_mj.scenario import ROBOT_RADIUS_M, PlannerSection, builtin_names
 from khepera_mj.worlds.kinds import margin_m
 
-KINDS = ("maze", "clutter", "rooms")
+KINDS = ("maze", "clutter", "rooms", "builtin")
 PLACEMENTS = ("on", "near", "anywhere")
 
 
@@ -34,11 +34,21 @@ class Option:
     default: Any
     help: str
     minimum: float | None = None
+    choices: tuple[str, ...] = ()  # the values a "choice" option takes
 
 
 _ALL = KINDS
+_DRAWN = ("maze", "clutter", "rooms")
 OPTIONS: dict[str, Option] = {
-    "arena": Option(_ALL, "pair", (2.0, 2.0), "arena width and height (m)", 0.5),
+    "map": Option(
+        ("builtin",),
+        "choice",
+        "paper-s1",
+        "the built-in scenario whose arena, known obstacles, start and goal are taken (its "
+        "unexpected obstacles are not)",
+        choices=tuple(builtin_names()),
+    ),
+    "arena": Option(_DRAWN, "pair", (2.0, 2.0), "arena width and height (m)", 0.5),
     "corridor": Option(("maze",), "number", 0.35, "corridor width (m)", 0.0),
     "wall": Option(("maze", "rooms"), "number", 0.05, "inner wall thickness (m)", 0.0),
     "loops": Option(
@@ -67,10 +77,29 @@ OPTIONS: dict[str, Option] = {
         "on",
         "where the unexpected obstacles stand: on the route, near it (within a robot "
         "radius of touching it, either side) or anywhere in the free space",
+        choices=PLACEMENTS,
     ),
     "movers": Option(_ALL, "count", 0, "moving unexpected obstacles crossing the route", 0),
     "mover_speed": Option(_ALL, "pair", (0.05, 0.15), "mover speed range (m/s)", 0.0),
     "mover_size": Option(_ALL, "number", 0.05, "mover radius (m)", 0.0),
+    "mover_radius": Option(
+        _ALL, "pair", None, "mover radius range (m), drawn per mover (instead of mover_size)", 0.0
+    ),
+    "mover_angle": Option(
+        _ALL,
+        "pair",
+        (90.0, 90.0),
+        "angle range (deg) between a mover's path and the route where it crosses, in (0, 180)",
+        0.0,
+    ),
+    "mover_timing": Option(
+        _ALL,
+        "pair",
+        None,
+        "when a mover reaches the route (s), relative to the reference's arrival there: it "
+        "waits at its start (moving.pause_s) so as to; unset, it sets off at once",
+        -math.inf,
+    ),
     "speed": Option(_ALL, "number", 0.15, "reference speed (m/s)", 0.0),
     "time_slack": Option(_ALL, "number", 2.5, "time limit = slack x route time + 20 s (>= 1)", 1.0),
 }
@@ -119,9 +148,11 @@ def check_options(kind: str, options: Mapping[str, Any], where: str = "") -> dic
             out[name] = _DEFAULT_ARENA[kind]
         else:
             out[name] = option.default
-    lo, hi = out["mover_speed"]
-    if lo > hi:
-        raise GenerateError(f"{prefix}mover_speed: expected [low, high] with low <= high")
+    for name in ("mover_speed", "mover_radius", "mover_angle", "mover_timing"):
+        if out[name] is not None and out[name][0] > out[name][1]:
+            raise GenerateError(f"{prefix}{name}: expected [low, high] with low <= high")
+    if out["mover_angle"][1] >= 180.0:
+        raise GenerateError(f"{prefix}mover_angle: expected angles in (0, 180) deg")
     if out["speed"] > 0.8:
         raise GenerateError(f"{prefix}speed: expected at most 0.8 m/s (the Khepera's top speed)")
     if "sizes" in out and out["sizes"][0] > out["sizes"][1]:
@@ -156,8 +187,10 @@ def _check_value(name: str, option: Option, value: Any, prefix: str) -> Any:
             raise GenerateError(f"{where}: expected an integer >= 0, got {value!r}")
         return value
     if kind == "choice":
-        if value not in PLACEMENTS:
-            raise GenerateError(f"{where}: expected one of {', '.join(PLACEMENTS)}, got {value!r}")
+        if value not in option.choices:
+            raise GenerateError(
+                f"{where}: expected one of {', '.join(option.choices)}, got {value!r}"
+            )
         return value
     if not isinstance(value, list | tuple) or len(value) != 2:
         raise GenerateError(f"{where}: expected a list of two values, got {value!r}")
@@ -171,8 +204,8 @@ def _check_value(name: str, option: Option, value: Any, prefix: str) -> Any:
 
 def _check_feasible(kind: str, opts: Mapping[str, Any], margin: float) -> None:
     """Options no draw can satisfy, reported before drawing."""
-    width, height = opts["arena"]
     need = 2 * margin
+    width, height = opts.get("arena", (math.inf, math.inf))
     if kind == "maze":
         if opts["corridor"] < need:
             raise GenerateError(
@@ -207,8 +240,9 @@ def _check_feasible(kind: str, opts: Mapping[str, Any], margin: float) -> None:
             )
     if kind in ("clutter", "rooms") and opts["density"] > 0.5:
         raise GenerateError(f"density: expected at most 0.5, got {opts['density']:g}")
-    if opts["unexpected_size"] > 0.3 or opts["mover_size"] > 0.3:
-        raise GenerateError("unexpected_size, mover_size: expected at most 0.3 m")
+    largest_mover = opts["mover_size"] if opts["mover_radius"] is None else opts["mover_radius"][1]
+    if opts["unexpected_size"] > 0.3 or largest_mover > 0.3:
+        raise GenerateError("unexpected_size, mover_size, mover_radius: expected at most 0.3 m")
 
 
 def validate(kind: str, options: Mapping[str, Any], where: str = "") -> dict[str, Any]:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import tomllib
 from pathlib import Path
 
@@ -259,3 +260,89 @@ def test_interval_statistics_have_their_textbook_values():
     # n = 10: P(B <= 1) = 1.1 % <= 2.5 % < P(B <= 2) = 5.5 %, so the interval is [x_2, x_9].
     assert median_interval(list(range(1, 11))) == (5.5, 2.0, 9.0)
     assert all(math.isnan(v) for v in median_interval([]))
+
+
+CROSSING_OPTIONS = {
+    "movers": 2,
+    "mover_speed": [0.05, 0.3],
+    "mover_radius": [0.04, 0.1],
+    "mover_angle": [30.0, 150.0],
+    "mover_timing": [-3.0, 3.0],
+}
+
+
+def _crossing_facts(scenario):
+    """For each mover: (angle to the route deg, radius, speed, when it reaches the route minus
+    when the reference does, s)."""
+    import math
+
+    import numpy as np
+
+    from khepera_mj.task import plan_reference
+
+    _, reference = plan_reference(scenario)
+    route = reference.polyline(step_m=0.005)
+    facts = []
+    for u in scenario.unexpected:
+        (ax, ay), (bx, by) = u.moving.path_m
+        line = np.linspace((ax, ay), (bx, by), 400)
+        gaps = np.hypot(*(line[:, None, :] - route[None, :, :]).transpose(2, 0, 1))
+        i, j = np.unravel_index(int(np.argmin(gaps)), gaps.shape)
+        assert gaps[i, j] < 0.01  # the path crosses the route
+        tangent = route[min(j + 1, len(route) - 1)] - route[max(j - 1, 0)]
+        direction = np.array([bx - ax, by - ay])
+        cosine = abs(tangent @ direction) / np.hypot(*tangent) / np.hypot(*direction)
+        angle = math.degrees(math.acos(min(cosine, 1.0)))
+        reached_s = u.moving.pause_s + np.hypot(*(line[i] - (ax, ay))) / u.moving.speed_mps
+        s = reference.nearest_arclength(route[j])
+        facts.append(
+            (
+                angle,
+                u.shape.radius_m,
+                u.moving.speed_mps,
+                reached_s - reference.time_at_arclength(s),
+            )
+        )
+    return facts
+
+
+@pytest.mark.parametrize("kind, options", [("clutter", {}), ("builtin", {"map": "paper-s3"})])
+def test_crossing_movers_cross_at_the_angle_speed_size_and_time_asked(kind, options):
+    scenario = generate_world(kind, 3, {**CROSSING_OPTIONS, **options})
+    movers = [u for u in scenario.unexpected if u.moving is not None]
+    assert len(movers) == 2
+    for angle, radius, speed, early_late_s in _crossing_facts(scenario):
+        # The route's angle (either way round) to the path, 30-150 deg asked: 30-90 seen.
+        assert 30.0 - 1.0 <= angle <= 90.0 + 1e-9
+        assert 0.04 <= radius <= 0.1 and 0.05 <= speed <= 0.3
+        assert -3.0 - 0.1 <= early_late_s <= 3.0 + 0.1
+
+
+def test_a_builtin_map_keeps_its_known_obstacles_start_goal_and_planner():
+    from khepera_mj.scenario import load_scenario
+
+    base = load_scenario("paper-s1")
+    scenario = generate_world(
+        "builtin", 0, {"map": "paper-s1", "movers": 1, "mover_timing": [0, 0]}
+    )
+    assert scenario.known == base.known and scenario.goal_xy_m == base.goal_xy_m
+    assert scenario.start_pose[:2] == base.start_pose[:2] and scenario.planner == base.planner
+    assert (
+        generate_world("builtin", 0, {"map": "paper-s1", "movers": 1, "mover_timing": [0, 0]})
+        == scenario
+    )
+
+
+@pytest.mark.parametrize(
+    "options, message",
+    [
+        ({"mover_angle": [100.0, 40.0]}, "mover_angle: expected [low, high]"),
+        ({"mover_angle": [30.0, 180.0]}, "mover_angle: expected angles in (0, 180)"),
+        ({"mover_radius": [0.1, 0.5]}, "mover_radius: expected at most 0.3 m"),
+        ({"map": "no-such-map"}, "map: expected one of"),
+    ],
+)
+def test_bad_crossing_options_are_one_line(options, message):
+    kind = "builtin" if "map" in options else "clutter"
+    with pytest.raises(GenerateError, match=re.escape(message)):
+        generate_world(kind, 0, options)

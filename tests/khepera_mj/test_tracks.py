@@ -35,7 +35,8 @@ def test_the_velocity_of_a_moving_disc_is_estimated_within_the_stated_error(velo
     start, velocity = np.array([0.6, -0.2]), np.array(velocity)
     for k in range(int(1.5 / DT_S)):
         t = k * DT_S
-        tracks = tracker.update(_hits(start + velocity * t, 0.06, (0.0, 0.0), rng), t)
+        hits = _hits(start + velocity * t, 0.06, (0.0, 0.0), rng)
+        tracks = tracker.update(hits, t, np.ones(len(hits), dtype=bool))  # seen coming in
     assert len(tracks) == 1
     (track,) = tracks
     assert track.state is TrackState.CONFIRMED
@@ -115,3 +116,28 @@ def test_bad_params_name_the_field():
         TrackParams(cluster_m=0.0)
     with pytest.raises(ValueError, match=r"TrackParams\.extent_gain"):
         TrackParams(extent_gain=1.5)
+
+
+def test_a_fast_track_without_evidence_of_motion_is_not_moving():
+    """The seen surface of a static obstacle slides as the robot's rays sweep along it: a
+    velocity without a point in space seen free is not motion."""
+    rng = np.random.default_rng(5)
+    tracker = ObstacleTracker(TrackParams())
+    v = np.array([0.2, 0.0])
+    for k in range(50):
+        (track,) = tracker.update(
+            _hits(np.array([0.3, 0.4]) + v * k * DT_S, 0.05, (0, 0), rng), k * DT_S
+        )
+    assert track.speed_mps > 0.1 and not track.moving
+
+
+def test_ray_history_finds_points_in_space_seen_free():
+    from khepera_mj.navigation.tracks import RayHistory
+
+    rays = RayHistory(window_s=0.6)
+    # A ray from the origin along +x that reached 1 m at t = 0.
+    rays.add(np.zeros((1, 2)), np.array([[1.0, 0.0]]), np.array([1.0]), 0.0)
+    points = np.array([[0.5, 0.0], [0.5, 0.05], [0.99, 0.0], [-0.2, 0.0]])
+    assert rays.intrusions(points, 0.05).tolist() == [False] * 4  # the ray is too recent
+    assert rays.intrusions(points, 0.3).tolist() == [True, False, False, False]
+    assert rays.intrusions(points, 0.7).tolist() == [False] * 4  # forgotten
