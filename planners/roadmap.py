@@ -27,6 +27,18 @@ under the slack, hugs the optimum from the safe side: C2, clearance >= margin, l
 about 1-2 % of optimal. If all of that fails, the Dijkstra route pulled taut by greedy node
 skipping is used, then the paper's.
 
+Smoothing (``sharpness_1pm2``, default 250 1/m^2; with shortcutting only). Before the hug above
+is tried, the exact optimum's corners are replaced by clothoid - arc - clothoid transitions
+(:mod:`planners.smoothing`) built at 3/4 of the sharpness bound, around the optimum's discs
+grown by ``hug_slack_m`` (the hug's own slack, so both routes keep the same clearance), and the
+result is interpolated by a uniform clamped cubic B-spline with a knot every centimetre (or a
+third of the shortest clothoid). That spline must pass the dense clearance check and have
+|dcurvature/ds| <= the bound on the check samples; else the slack is relaxed as for the hug (a
+third, a tenth) or the sharpness lowered (once per slack), and after that the unsmoothed hug is
+used (the notes say so). The hug's spline is C2 too, but its curvature ramps from 0 to 1/r
+within a few centimetres wherever a segment meets an arc (sharpness 3500-7300 1/m^2 on paper-s1
+and three benchmark maps).
+
 Every final spline is sampled every ``check_step_m`` (<= 1 mm) of arc and must have clearance
 >= margin (less a 1e-9 m round-off allowance). Where it does not, control points are inserted
 next to the offending spans, which pulls the curve onto its control polygon (collision-free),
@@ -47,8 +59,9 @@ from scipy.interpolate import BSpline
 from scipy.spatial import cKDTree
 
 from planners import validation
-from planners.bspline import arc_length, clamped_cubic, dense_samples
+from planners.bspline import arc_length, clamped_cubic, curvature_derivative, dense_samples
 from planners.errors import NoPathError, PlanningError
+from planners.smoothing import fit_spline_control_points, smooth_corners
 from planners.trajectory import ReferenceTrajectory
 from planners.visibility import TangentPath, tangent_path
 from planners.world import WorldMap, require_free
@@ -73,10 +86,25 @@ class PlannerParams:
         max_node_count: bound for the automatic node-count increase, >= node_count.
         neighbor_count: neighbours each node tries to join (step 2), >= 1.
         edge_control_points: control points per roadmap edge, both nodes included, >= 4.
-        hug_slack_m: extra inflation of the path the shortcut spline hugs, > 0.
+        hug_slack_m: extra inflation of the path the shortcut spline hugs, and of the discs the
+            smoothed route's corners turn around (m), > 0: clearance beyond the margin that a
+            tracker's lag at a corner may use without entering it.
         control_spacing_m: control-point spacing along straight pieces (shortcut), > 0.
         max_repairs: rounds of control-point insertion allowed per spline, >= 0.
         check_step_m: arc-length step of the final collision check, in (0, 0.001].
+        sharpness_1pm2: bound on the route's sharpness |dcurvature/ds| (1/m^2), > 0, or None.
+            With shortcutting, the route is smoothed with clothoid transitions so that its
+            curvature is continuous and changes at most this fast (see
+            :mod:`planners.smoothing`); None keeps the unsmoothed hug of the optimum (its
+            curvature ramps within a few centimetres at every arc). Ignored without
+            shortcutting (the paper's route is left as the paper builds it). Default 250: the
+            largest sharpness a Khepera IV (wheel base 0.1054 m) can follow at the reference's
+            0.15 m/s cruise speed within the reference's 0.3 m/s^2 wheel-acceleration bound
+            (0.3 / (0.0527 x 0.15^2) = 253), so the speed profile need not slow down for it;
+            and sharp enough that the transitions fit between the two corners of a 0.05 m wall
+            end at the 0.12 m margin (at 150 they overlap there, the corners merge and the
+            grid-maze routes grow to 1.011 x the optimum).
+        smooth_knot_spacing_m: knot spacing of the smoothed route's B-spline (m), > 0.
         exact_optimum: True (default) computes the exact shortest path first (the shortcut
             hugs it; ``Plan.ratio`` compares against it); False skips that step, which grows
             fast with the obstacle count (a replan around many seen points): the shortcut is
@@ -94,6 +122,8 @@ class PlannerParams:
     control_spacing_m: float = 0.1
     max_repairs: int = 12
     check_step_m: float = 0.001
+    sharpness_1pm2: float | None = 250.0
+    smooth_knot_spacing_m: float = 0.01
     exact_optimum: bool = True
 
     def __post_init__(self) -> None:
@@ -108,9 +138,26 @@ class PlannerParams:
         validation.integer("max_repairs", self.max_repairs, minimum=0)
         if not isinstance(self.shortcut, bool):
             raise ValueError(f"shortcut must be a bool, got {self.shortcut!r}")
+        if self.sharpness_1pm2 is not None:
+            object.__setattr__(
+                self,
+                "sharpness_1pm2",
+                validation.finite(
+                    "sharpness_1pm2",
+                    self.sharpness_1pm2,
+                    minimum=0,
+                    exclusive_minimum=True,
+                    unit="1/m^2, or None",
+                ),
+            )
         if not isinstance(self.exact_optimum, bool):
             raise ValueError(f"exact_optimum must be a bool, got {self.exact_optimum!r}")
-        for name in ("robot_radius_m", "hug_slack_m", "control_spacing_m"):
+        for name in (
+            "robot_radius_m",
+            "hug_slack_m",
+            "control_spacing_m",
+            "smooth_knot_spacing_m",
+        ):
             object.__setattr__(
                 self,
                 name,
@@ -142,10 +189,13 @@ class PlannerParams:
         return self.robot_radius_m + self.clearance_m
 
     def scaled(self, factor: float) -> PlannerParams:
-        """These settings with every length but ``check_step_m`` multiplied by ``factor``."""
+        """These settings with every length but ``check_step_m`` multiplied by ``factor`` (and
+        the sharpness, 1/m^2, divided by its square)."""
         f = float(factor)
+        sharp = None if self.sharpness_1pm2 is None else self.sharpness_1pm2 / (f * f)
         return replace(
             self,
+            sharpness_1pm2=sharp,
             **{
                 fl.name: getattr(self, fl.name) * f
                 for fl in fields(self)
@@ -192,8 +242,11 @@ class Plan:
         optimal_path: (P, 2) polyline of that shortest path (arcs sampled every 5 degrees).
         ratio: length_m / optimal_length_m.
         min_clearance_m: smallest clearance of the final spline on the check samples (m).
-        method: "paper", "visibility" (shortcut to the hugged shortest path) or
-            "roadmap-shortcut" (Dijkstra route pulled taut).
+        max_sharpness_1pm2: largest |dcurvature/ds| of the final spline on the check samples
+            (1/m^2).
+        method: "paper", "smoothed" (shortcut to the shortest path with clothoid corners),
+            "visibility" (shortcut to the hugged shortest path) or "roadmap-shortcut" (Dijkstra
+            route pulled taut).
         notes: what was done (node counts raised, shortcut, repairs, ...).
         params: the settings used.
         start_xy, goal_xy: end points (m).
@@ -210,6 +263,7 @@ class Plan:
     optimal_path: NDArray[np.float64]
     ratio: float
     min_clearance_m: float
+    max_sharpness_1pm2: float
     method: str
     notes: tuple[str, ...]
     params: PlannerParams
@@ -240,10 +294,18 @@ class Plan:
         max_accel_mps2: float = 0.5,
         max_yaw_rate_radps: float = 3.0,
         samples_per_m: int = 200,
+        max_wheel_accel_mps2: float | None = None,
+        wheel_base_m: float | None = None,
     ) -> ReferenceTrajectory:
         """The reference trajectory along the final spline (see ReferenceTrajectory)."""
         return ReferenceTrajectory.from_control_points(
-            self.control_points, speed_mps, max_accel_mps2, max_yaw_rate_radps, samples_per_m
+            self.control_points,
+            speed_mps,
+            max_accel_mps2,
+            max_yaw_rate_radps,
+            samples_per_m,
+            max_wheel_accel_mps2,
+            wheel_base_m,
         )
 
 
@@ -334,6 +396,8 @@ class _Fit:
     rounds: int
     inserted: int
     min_clearance_m: float
+    check_u: NDArray[np.float64]  # the parameters of the dense check's samples
+    max_sharpness_1pm2: float | None = None  # on those samples, where already computed
 
 
 def _fit_spline(
@@ -348,7 +412,7 @@ def _fit_spline(
         clr = world.clearance(pts)
         bad = clr < margin - _CHECK_TOL_M
         if not bad.any():
-            return _Fit(cp, spline, rounds, len(cp) - start_count, float(clr.min()))
+            return _Fit(cp, spline, rounds, len(cp) - start_count, float(clr.min()), u)
         if rounds == params.max_repairs:
             return None
         # Span i of a uniform clamped cubic is shaped by control points i..i+3: halve the three
@@ -361,6 +425,73 @@ def _fit_spline(
         where = np.flatnonzero(mark)
         cp = np.insert(cp, where + 1, 0.5 * (cp[where] + cp[where + 1]), axis=0)
     return None  # pragma: no cover
+
+
+# The smoothed route is built at this fraction of the sharpness bound: the cubic B-spline that
+# stores it overshoots its clothoids' sharpness where a clothoid meets a line or an arc (measured
+# 12-25 % with 1 cm knots on the built-in and benchmark maps).
+_SHARPNESS_DESIGN = 0.75
+
+
+def _smoothed_fit(
+    world: WorldMap, optimum: TangentPath, margin: float, params: PlannerParams, notes: list[str]
+) -> tuple[_Fit, NDArray] | None:
+    """The optimum with clothoid corners (:mod:`planners.smoothing`) as a checked B-spline.
+
+    The corners turn around the optimum's discs grown by ``hug_slack_m``, the same slack the
+    unsmoothed hug keeps, so that switching smoothing on changes the route's curvature and not
+    its clearance (the slack is what a tracker's corner-cutting lag may use up without entering
+    the margin). Where that spline is not clear (a grown disc reaches into a passage's other
+    side), the slack is relaxed as for the hug: a third, then a tenth. Where its sharpness
+    exceeds the bound (the cubic overshoots its clothoids where they meet lines or arcs), the
+    route is rebuilt at 0.8 times the design sharpness, once per slack. None (with a note) when
+    no attempt passes.
+    """
+    bound = float(params.sharpness_1pm2)
+    slacks = (params.hug_slack_m, params.hug_slack_m / 3.0, params.hug_slack_m / 10.0)
+    for slack in slacks:
+        design = _SHARPNESS_DESIGN * bound
+        for _ in range(2):
+            route = smooth_corners(optimum, design, slack)
+            if route is None:
+                notes.append(
+                    f"smoothing (slack {slack * 1e3:.2f} mm): clothoid transitions of sharpness "
+                    f"{design:.1f} 1/m^2 do not fit between the corners (or the start/goal)"
+                )
+                break
+            spirals = [p.length_m for p in route.pieces if p.sharpness_1pm2 != 0.0]
+            spacing = min([params.smooth_knot_spacing_m, *(length / 3.0 for length in spirals)])
+            cp = fit_spline_control_points(route, spacing)
+            cp[0], cp[-1] = optimum.start_xy, optimum.goal_xy  # exactly, not to the last bit
+            spline = clamped_cubic(cp)
+            u, pts = dense_samples(spline, params.check_step_m)
+            clr = world.clearance(pts)
+            if clr.min() < margin - _CHECK_TOL_M:
+                notes.append(
+                    f"smoothing (slack {slack * 1e3:.2f} mm): spline {margin - clr.min():.2e} m "
+                    f"inside the margin"
+                )
+                break
+            sharp = float(np.abs(curvature_derivative(spline, u)).max())
+            if sharp > bound:
+                notes.append(
+                    f"smoothing (slack {slack * 1e3:.2f} mm): spline sharpness {sharp:.1f} > "
+                    f"{bound:.1f} 1/m^2 when built at {design:.1f}; rebuilt at 0.8 x"
+                )
+                design *= 0.8
+                continue
+            corners = sum(1 for p in route.pieces if p.curvature0_1pm == 0.0 and p.sharpness_1pm2)
+            merged = sum(1 for p in optimum.pieces if p[0] == "arc") - corners
+            notes.append(
+                f"smoothing: clothoid corners of sharpness {design:.1f} 1/m^2 (bound "
+                f"{bound:.1f}) around the optimum's discs grown by {slack * 1e3:.2f} mm"
+                + (f", {merged} corner pairs merged" if merged > 0 else "")
+                + f"; {len(cp)} control points {spacing * 1e3:.1f} mm of arc apart"
+            )
+            fit = _Fit(cp, spline, 0, 0, float(clr.min()), u, sharp)
+            return fit, route.dense(params.control_spacing_m)[1]
+    notes.append("smoothing: no attempt passed the clearance and sharpness checks; unsmoothed")
+    return None
 
 
 def _at_least_four(points: NDArray) -> NDArray:
@@ -507,7 +638,12 @@ def plan(
     fit: _Fit | None = None
     method = ""
     waypoints = np.empty((0, 2))
-    if params.shortcut:
+    if params.shortcut and params.sharpness_1pm2 is not None and optimum is not None:
+        smoothed = _smoothed_fit(world, optimum, margin, params, notes)
+        if smoothed is not None:
+            fit, waypoints = smoothed
+            method = "smoothed"
+    if params.shortcut and fit is None:
         room = float(world.clearance(np.vstack([start, goal])).min()) - margin
         slacks = (params.hug_slack_m, params.hug_slack_m / 3.0, params.hug_slack_m / 10.0)
         # Cheap first: the optimum's own discs grown by the slack; else the exact optimum of
@@ -572,6 +708,9 @@ def plan(
     if fit.rounds:
         notes.append(f"spline repaired: {fit.rounds} rounds inserted {fit.inserted} control points")
     length = arc_length(fit.spline)
+    max_sharpness = fit.max_sharpness_1pm2
+    if max_sharpness is None:
+        max_sharpness = float(np.abs(curvature_derivative(fit.spline, fit.check_u)).max())
     notes.append(
         f"final spline: {len(fit.control_points)} control points, length {length:.4f} m, "
         f"min clearance {fit.min_clearance_m:.4f} m (margin {margin:.3f} m) on "
@@ -593,6 +732,7 @@ def plan(
         optimal_length_m=optimum.length_m if optimum is not None else math.nan,
         ratio=length / optimum.length_m if optimum is not None else math.nan,
         min_clearance_m=fit.min_clearance_m,
+        max_sharpness_1pm2=max_sharpness,
         method=method,
         notes=tuple(notes),
         params=params,

@@ -104,6 +104,8 @@ def test_round_trip_through_toml_data(tmp_path):
         (lambda t: t + "\n[navigator]\nreplan = 'yes'\n", "navigator.replan"),
         (lambda t: t + "\n[physics]\nfriction = 0\n", "physics.friction"),
         (lambda t: t + "\n[planner]\nnodes = 2.5\n", "planner.nodes: expected an integer"),
+        (lambda t: t + "\n[planner]\nsharpness = 0\n", "planner.sharpness: expected a number > 0"),
+        (lambda t: t + "\n[planner]\nsmooth = 1\n", "planner.smooth"),
         (lambda t: t.replace('name = "mine"', ""), "name: missing"),
         (
             lambda t: t.replace(
@@ -154,6 +156,9 @@ def test_overrides_are_validated():
         apply_overrides(scenario, dict([parse_override("navigator.tracker=pid")]))
     with pytest.raises(ScenarioError, match=r"expected section\.key=value"):
         parse_override("navigator.speed")
+    sharp = apply_overrides(scenario, dict([parse_override("planner.sharpness=100")]))
+    assert sharp.planner.sharpness_1pm2 == 100.0 and scenario.planner.sharpness_1pm2 == 250.0
+    assert apply_overrides(scenario, {"planner.smooth": True}).planner.smooth is True
 
 
 def test_builtin_files_are_valid_toml_with_descriptions():
@@ -228,3 +233,22 @@ def test_every_navigator_parameter_has_a_set_key_that_reaches_the_task():
     assert params.rejoin.known_clearance_m == 0.02
     # Left unset, the known-map clearance is the planner's.
     assert params.approach.known_clearance_m == scenario.planner.clearance_m
+
+
+def test_smoothing_switch_reaches_the_planner_and_the_speed_profile():
+    from khepera_mj.task import REFERENCE_WHEEL_ACCEL_MPS2, plan_reference
+
+    base = load_scenario("paper-s1")
+    rough_plan, rough = plan_reference(base)
+    smooth_plan, smooth = plan_reference(apply_overrides(base, {"planner.smooth": True}))
+    assert rough_plan.method == "visibility" and rough.max_wheel_accel_mps2 is None
+    assert smooth_plan.method == "smoothed"
+    assert smooth.max_wheel_accel_mps2 == REFERENCE_WHEEL_ACCEL_MPS2
+    assert smooth_plan.max_sharpness_1pm2 <= base.planner.sharpness_1pm2
+    # The paper's planner ignores the switch: route and timing as without it.
+    paper = {"planner.shortcut": False}
+    paper_plan, paper_ref = plan_reference(apply_overrides(base, paper))
+    both_plan, both_ref = plan_reference(apply_overrides(base, {**paper, "planner.smooth": True}))
+    assert both_plan.method == "paper" and both_ref.max_wheel_accel_mps2 is None
+    assert both_plan.control_points.tobytes() == paper_plan.control_points.tobytes()
+    assert both_ref.duration_s == paper_ref.duration_s
