@@ -112,10 +112,15 @@ def plan_reference(scenario: Scenario) -> tuple[Plan, ReferenceTrajectory]:
     params = planner_params(scenario)
     rng = np.random.default_rng(scenario.planner.seed)
     result = plan(scenario.known_map, scenario.start_pose[:2], scenario.goal_xy_m, params, rng)
+    return result, reference_of(result, scenario.navigator.speed_mps)
+
+
+def reference_of(result: Plan, speed_mps: float) -> ReferenceTrajectory:
+    """A plan's route time-parametrised as an episode's reference is (speed m/s)."""
     smoothed = result.method == "smoothed"
-    trajectory = ReferenceTrajectory.from_control_points(
+    return ReferenceTrajectory.from_control_points(
         result.control_points,
-        speed_mps=scenario.navigator.speed_mps,
+        speed_mps=speed_mps,
         max_accel_mps2=REFERENCE_ACCEL_MPS2,
         max_yaw_rate_radps=REFERENCE_YAW_RATE_RADPS,
         # The wheel bound comes with the smoothed route: on the hug's curvature ramps (sharpness
@@ -124,7 +129,6 @@ def plan_reference(scenario: Scenario) -> tuple[Plan, ReferenceTrajectory]:
         max_wheel_accel_mps2=REFERENCE_WHEEL_ACCEL_MPS2 if smoothed else None,
         wheel_base_m=KHEPERA_IV.wheel_base_m if smoothed else None,
     )
-    return result, trajectory
 
 
 class NavigationTask(composer.Task):
@@ -502,7 +506,9 @@ class NavigationTask(composer.Task):
             # Pushed through a wall (a fast mover): nothing after this is navigation.
             self.left_arena_at_s = time_s
         clearance = self._clearance(physics, pose)
-        self._new_contacts = self._contacts.update(physics, clearance)
+        forward_mps, _ = self._robot.get_velocity(physics)
+        velocity = forward_mps * np.array([math.cos(pose[2]), math.sin(pose[2])])
+        self._new_contacts = self._contacts.update(physics, clearance, pose[:2], velocity)
         self.records.append(
             time_s,
             pose,
@@ -531,6 +537,11 @@ class NavigationTask(composer.Task):
     def contact_events(self) -> int:
         """Contact events of the robot with walls and obstacles so far this episode."""
         return self._contacts.events
+
+    @property
+    def contact_kinds(self) -> tuple[int, int]:
+        """The contact events so far as (at fault, passive): see :mod:`khepera_mj.contacts`."""
+        return self._contacts.at_fault, self._contacts.passive
 
     def get_reward(self, physics) -> float:
         """Metres of progress this control period, minus ``contact_penalty`` per new contact.
