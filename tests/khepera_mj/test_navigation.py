@@ -109,14 +109,16 @@ def test_a_robot_stuck_at_a_moved_obstacle_replans_and_reaches_the_goal():
     assert m["reached_goal"] and m["collisions"] == 0 and m["replans"] >= 1, m
 
 
-def test_an_overlap_counts_as_a_contact_even_when_mujoco_reports_none():
-    # Seed 2 of this moved-obstacle run brings the shell 3.3 mm into the crate's corner, where
-    # mujoco 4.0.1's collision pipeline reports no contact (mj_geomDistance does see it).
+def test_a_body_overlap_is_never_left_uncounted():
+    # With the cylinder shell, seed 2 of this moved-obstacle run brought the body 3.3 mm into
+    # the crate's corner with no contact listed by mujoco 4.0.1 (docs/design-notes.md); the
+    # capsule shell keeps it out. Whatever the shell, an overlap of an obstacle's footprint
+    # must count as a contact (the counter's fallback is unit-tested in test_contacts.py).
     m = evaluate(
         "paper-s3", tracker="kanayama", seed=2, overrides={"disturbances.obstacle_jitter": 0.15}
     ).metrics
-    assert m["min_clearance_m"] < 0
-    assert m["collisions"] >= 1
+    assert m["min_clearance_m"] >= 0.0 or m["collisions"] >= 1, m
+    assert m["collisions"] == m["at_fault_contacts"] + m["passive_contacts"]
 
 
 def test_sliding_mode_tracks_better_than_fuzzy_on_the_tracking_scenario():
