@@ -56,7 +56,8 @@ def wilson_interval(successes: int, trials: int, z: float = Z95) -> tuple[float,
     denom = 1.0 + z * z / trials
     centre = (p + z * z / (2 * trials)) / denom
     half = z * math.sqrt(p * (1 - p) / trials + z * z / (4 * trials * trials)) / denom
-    return max(0.0, centre - half), min(1.0, centre + half)
+    # Rounding can put a bound a hair on the wrong side of p = 0 or 1: the interval holds p.
+    return min(p, max(0.0, centre - half)), max(p, min(1.0, centre + half))
 
 
 def median_interval(values: Sequence[float]) -> tuple[float, float, float]:
@@ -82,8 +83,12 @@ def median_interval(values: Sequence[float]) -> tuple[float, float, float]:
     return float(np.median(x)), float(x[j - 1]), float(x[n - j])
 
 
-def mean_interval(values: Sequence[float]) -> tuple[float, float, float]:
-    """Mean and its 95 % t interval; (mean, nan, nan) for one value, all nan for none."""
+def mean_interval(
+    values: Sequence[float], lower_bound: float = -math.inf
+) -> tuple[float, float, float]:
+    """Mean and its 95 % t interval, cut at ``lower_bound`` (0 for counts, which the t interval
+    of a mostly-zero count would take below 0); (mean, nan, nan) for one value, all nan for
+    none."""
     from scipy.stats import t
 
     x = np.asarray(values, float)
@@ -93,7 +98,7 @@ def mean_interval(values: Sequence[float]) -> tuple[float, float, float]:
     if len(x) < 2:
         return mean, math.nan, math.nan
     half = float(t.ppf(0.975, len(x) - 1) * x.std(ddof=1) / math.sqrt(len(x)))
-    return mean, mean - half, mean + half
+    return mean, max(lower_bound, mean - half), mean + half
 
 
 # ----------------------------------------------------------------------------------------------
@@ -139,7 +144,7 @@ def leaderboard(rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
             "reached": len(reached),
             "success_rate": len(reached) / n if n else math.nan,
             "success_ci": wilson_interval(len(reached), n),
-            "contacts_mean": mean_interval(contacts),
+            "contacts_mean": mean_interval(contacts, lower_bound=0.0),
             "contact_rate": touched / len(contacts) if contacts else math.nan,
             "contact_rate_ci": wilson_interval(touched, len(contacts)),
             "travel_time_s": median_interval([r.get("travel_time_s") for r in reached]),

@@ -13,7 +13,13 @@ import pytest
 
 from khepera_mj.bench import PairSelection, parse_pairs, selection
 from khepera_mj.cli import main
-from khepera_mj.leaderboard import leaderboard, median_interval, paired, wilson_interval
+from khepera_mj.leaderboard import (
+    leaderboard,
+    mean_interval,
+    median_interval,
+    paired,
+    wilson_interval,
+)
 from khepera_mj.scenario import ScenarioError, parse_scenario, to_toml_data
 from khepera_mj.sweep import StudyError, load_study, read_results, run_study
 from khepera_mj.worlds import GenerateError, generate_world, scenario_toml
@@ -257,6 +263,15 @@ def test_interval_statistics_have_their_textbook_values():
     assert lo == 0.0 and hi == pytest.approx(0.2775, abs=1e-4)
     lo, hi = wilson_interval(5, 10)
     assert (lo, hi) == pytest.approx((0.2366, 0.7634), abs=1e-4)
+    for trials in range(1, 201):  # the interval holds p, rounding or not (p = 0 and 1 above all)
+        for solved in (0, trials):
+            lo, hi = wilson_interval(solved, trials)
+            assert lo <= solved / trials <= hi
+    mean, lo, hi = mean_interval([0, 0, 0, 0, 1], lower_bound=0.0)  # a count: not below 0
+    assert (mean, lo) == (0.2, 0.0) and hi == pytest.approx(
+        0.2 + 2.7764 * math.sqrt(0.2) / math.sqrt(5), abs=1e-3
+    )
+    assert mean_interval([0, 0, 0, 0, 1])[1] < 0.0  # the plain t interval
     # n = 10: P(B <= 1) = 1.1 % <= 2.5 % < P(B <= 2) = 5.5 %, so the interval is [x_2, x_9].
     assert median_interval(list(range(1, 11))) == (5.5, 2.0, 9.0)
     assert all(math.isnan(v) for v in median_interval([]))
