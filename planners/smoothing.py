@@ -31,7 +31,6 @@ World frame (x right, y up), metres, radians; curvature positive turning left.
 
 from __future__ import annotations
 
-import itertools
 import math
 from dataclasses import dataclass
 
@@ -41,7 +40,7 @@ from scipy.interpolate import BSpline
 from scipy.linalg import solve_banded
 from scipy.special import fresnel
 
-from planners.visibility import TangentPath
+from planners.visibility import TangentPath, tangent_chain
 
 __all__ = [
     "CurvePiece",
@@ -182,33 +181,6 @@ def clothoid_corner_shape(
     return x_m, p, tau
 
 
-def _left(d: NDArray) -> NDArray:
-    return np.array([-d[1], d[0]])
-
-
-def _tangent_chain(start, goal, circles):
-    """Directed tangent segments start -> circle 1 -> ... -> goal.
-
-    ``circles`` holds (centre, signed radius sigma * rho); the tangent point on a circle is
-    ``centre - sigma rho n`` with ``n`` the left normal of the travel direction. None where two
-    consecutive circles admit no such tangent.
-    """
-    chain = [(start, 0.0), *circles, (goal, 0.0)]
-    lines = []
-    for (ca, ra), (cb, rb) in itertools.pairwise(chain):
-        dv = cb - ca
-        dist = float(np.hypot(*dv))
-        if dist <= 1e-12:
-            return None
-        k = (rb - ra) / dist
-        if abs(k) >= 1.0:
-            return None
-        e = dv / dist
-        n = k * e + math.sqrt(1.0 - k * k) * _left(e)
-        lines.append((ca - ra * n, cb - rb * n))
-    return lines
-
-
 def _turn(d_in: NDArray, d_out: NDArray, sigma: float, hint: float) -> float:
     """Signed turning angle from d_in to d_out in the sense sigma, nearest to ``hint``."""
     base = math.atan2(d_in[0] * d_out[1] - d_in[1] * d_out[0], float(d_in @ d_out))
@@ -300,7 +272,7 @@ def _build(start, goal, discs, c, max_rounds):
     signs = [s for _, _, s, _ in discs]
 
     def chain():
-        return _tangent_chain(start, goal, [(m, s * r) for m, r, s in
+        return tangent_chain(start, goal, [(m, s * r) for m, r, s in
                                             zip(centres, radii, signs, strict=True)])  # fmt: skip
 
     for _ in range(max_rounds):

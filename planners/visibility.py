@@ -97,20 +97,10 @@ class TangentPath:
         for _ in range(len(discs) + 1):
             # Signed radius rho = sigma * r: travel direction d, left normal n, the tangent point
             # on a disc is c - rho n; consecutive discs need (c_b - c_a) . n = rho_b - rho_a.
-            chain = [(self.start_xy, 0.0)] + [(c, s * r) for c, r, s, _ in discs]
-            chain.append((self.goal_xy, 0.0))
-            lines = []
-            for (ca, ra), (cb, rb) in itertools.pairwise(chain):
-                dv = cb - ca
-                dist = float(np.hypot(*dv))
-                if dist <= 1e-12:
-                    return None
-                k = (rb - ra) / dist
-                if abs(k) >= 1.0:
-                    return None
-                e = dv / dist
-                n = k * e + math.sqrt(1.0 - k * k) * np.array([-e[1], e[0]])
-                lines.append((ca - ra * n, cb - rb * n))
+            circles = [(c, s * r) for c, r, s, _ in discs]
+            lines = tangent_chain(self.start_xy, self.goal_xy, circles)
+            if lines is None:
+                return None
             pieces: list[tuple] = []
             drop = None
             for i, (c, r, s, old) in enumerate(discs):
@@ -455,3 +445,28 @@ def shortest_path(
     """
     path = tangent_path(world, start_xy, goal_xy, margin_m)
     return path.length_m, path.polyline()
+
+
+def tangent_chain(
+    start: NDArray, goal: NDArray, circles: list[tuple[NDArray, float]]
+) -> list[tuple[NDArray, NDArray]] | None:
+    """Directed tangent segments start -> circle 1 -> ... -> goal.
+
+    ``circles`` holds (centre, signed radius sigma * rho); the tangent point on a circle is
+    ``centre - sigma rho n`` with ``n`` the left normal of the travel direction. None where two
+    consecutive circles admit no such tangent.
+    """
+    chain = [(start, 0.0), *circles, (goal, 0.0)]
+    lines = []
+    for (ca, ra), (cb, rb) in itertools.pairwise(chain):
+        dv = cb - ca
+        dist = float(np.hypot(*dv))
+        if dist <= 1e-12:
+            return None
+        k = (rb - ra) / dist
+        if abs(k) >= 1.0:
+            return None
+        e = dv / dist
+        n = k * e + math.sqrt(1.0 - k * k) * np.array([-e[1], e[0]])
+        lines.append((ca - ra * n, cb - rb * n))
+    return lines
