@@ -33,7 +33,6 @@ import enum
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
-from scipy.sparse.csgraph import connected_components
 
 from khepera_mj.navigation.params import TrackParams
 
@@ -93,9 +92,17 @@ def cluster_points(points: np.ndarray, link_m: float) -> list[np.ndarray]:
     if len(points) == 0:
         return []
     gaps = np.hypot(*(points[:, None, :] - points[None, :, :]).transpose(2, 0, 1))
-    _, labels = connected_components(gaps <= link_m, directed=False)
-    _, first = np.unique(labels, return_index=True)
-    return [np.flatnonzero(labels == labels[i]) for i in sorted(first)]
+    # The transitive closure of the link relation by repeated squaring (a few small matrix
+    # products): at a few dozen points a period this is several times cheaper than
+    # scipy.sparse.csgraph.connected_components, whose input validation dominates its cost.
+    reach = (gaps <= link_m).astype(np.float64)
+    while True:
+        wider = ((reach @ reach) > 0.0).astype(np.float64)
+        if np.array_equal(wider, reach):
+            break
+        reach = wider
+    first = reach.argmax(axis=1)  # each point's cluster, named by its first point
+    return [np.flatnonzero(first == i) for i in np.unique(first)]
 
 
 class _Filter:

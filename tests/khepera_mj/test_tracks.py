@@ -28,6 +28,20 @@ def test_single_linkage_clusters():
     assert cluster_points(np.zeros((0, 2)), 0.1) == []
 
 
+def test_clusters_are_the_connected_components_of_the_link_graph():
+    from scipy.sparse.csgraph import connected_components
+
+    rng = np.random.default_rng(7)
+    for _ in range(200):
+        points = rng.uniform(0.0, 1.0, size=(int(rng.integers(1, 60)), 2))
+        link = float(rng.uniform(0.01, 0.3))
+        gaps = np.hypot(*(points[:, None, :] - points[None, :, :]).transpose(2, 0, 1))
+        _, labels = connected_components(gaps <= link, directed=False)
+        _, first = np.unique(labels, return_index=True)
+        expected = [np.flatnonzero(labels == labels[i]).tolist() for i in sorted(first)]
+        assert [c.tolist() for c in cluster_points(points, link)] == expected
+
+
 @pytest.mark.parametrize("velocity", [(0.2, 0.1), (-0.05, 0.0), (0.0, 0.3), (0.21, -0.21)])
 def test_the_velocity_of_a_moving_disc_is_estimated_within_the_stated_error(velocity):
     rng = np.random.default_rng(1)
