@@ -380,7 +380,9 @@ def _save(fig, path: str | Path) -> Path:
     out.parent.mkdir(parents=True, exist_ok=True)
     try:
         with atomic_output(out) as tmp:
-            fig.savefig(tmp, dpi=110)
+            # Tight: a legend placed outside its axes is kept whole (constrained layout does
+            # not always make room for it).
+            fig.savefig(tmp, dpi=110, bbox_inches="tight", pad_inches=0.1)
     finally:
         plt.close(fig)
     return out

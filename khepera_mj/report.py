@@ -374,7 +374,7 @@ def plot_study(
         path = figure_dir / f"{study}_{axis}.png"
         try:
             with atomic_output(path) as tmp:
-                fig.savefig(tmp, dpi=110)
+                fig.savefig(tmp, dpi=110, bbox_inches="tight", pad_inches=0.1)
         finally:
             plt.close(fig)
         written.append(path)
