@@ -190,6 +190,17 @@ def _turn(d_in: NDArray, d_out: NDArray, sigma: float, hint: float) -> float:
     return base + sigma * _TWO_PI * k
 
 
+def _corner(lines, i: int, sign: float, previous_turn: float):
+    """The unit directions into and out of corner ``i`` of the tangent chain ``lines`` and its
+    signed turn (rad); ``None`` where a tangent segment has shrunk to a point."""
+    d_in = lines[i][1] - lines[i][0]
+    d_out = lines[i + 1][1] - lines[i + 1][0]
+    if np.hypot(*d_in) <= 1e-12 or np.hypot(*d_out) <= 1e-12:
+        return None
+    d_in, d_out = d_in / np.hypot(*d_in), d_out / np.hypot(*d_out)
+    return d_in, d_out, _turn(d_in, d_out, sign, previous_turn)
+
+
 def _corner_geometry(radius_m: float, turn_rad: float, sharpness: float):
     """Inner radius R_c, clothoid length L_c, x_M, shift p, tau for one corner."""
     rc = max(radius_m, 1.0 / math.sqrt(sharpness * abs(turn_rad)))
@@ -281,12 +292,10 @@ def _build(start, goal, discs, c, max_rounds):
             return None, None
         new_turns, new_centres, new_radii = [], [], []
         for i, (cen, r, s, hint) in enumerate(discs):
-            d_in = lines[i][1] - lines[i][0]
-            d_out = lines[i + 1][1] - lines[i + 1][0]
-            if np.hypot(*d_in) <= 1e-12 or np.hypot(*d_out) <= 1e-12:
+            corner = _corner(lines, i, s, turns[i])
+            if corner is None:
                 return None, None
-            d_in, d_out = d_in / np.hypot(*d_in), d_out / np.hypot(*d_out)
-            dth = _turn(d_in, d_out, s, turns[i])
+            d_in, _, dth = corner
             if s * dth <= 0.0 or abs(dth - hint) > math.pi:
                 return None, None  # the corner no longer wraps its disc
             rc, _, _, p, _ = _corner_geometry(r, dth, c)
@@ -311,12 +320,10 @@ def _build(start, goal, discs, c, max_rounds):
     pieces: list[CurvePiece] = []
     cursor = start
     for i, (_, r, s, _) in enumerate(discs):
-        d_in = lines[i][1] - lines[i][0]
-        d_out = lines[i + 1][1] - lines[i + 1][0]
-        if np.hypot(*d_in) <= 1e-12 or np.hypot(*d_out) <= 1e-12:
+        corner = _corner(lines, i, s, turns[i])
+        if corner is None:
             return None, None
-        d_in, d_out = d_in / np.hypot(*d_in), d_out / np.hypot(*d_out)
-        dth = _turn(d_in, d_out, s, turns[i])
+        d_in, d_out, dth = corner
         if s * dth <= 0.0:
             return None, None
         rc, lc, x_m, _, tau = _corner_geometry(r, dth, c)
