@@ -270,15 +270,7 @@ def _place_movers(
             if float(solid.clearance(point[None])[0]) < radius + MIN_GAP_M:
                 continue
             # Extend across the route either way while the mover keeps clear of everything.
-            reach = []
-            for sign in (1.0, -1.0):
-                d = 0.0
-                while d < 0.6:
-                    probe = point + sign * (d + 0.01) * normal
-                    if float(solid.clearance(probe[None])[0]) < radius + MIN_GAP_M:
-                        break
-                    d += 0.01
-                reach.append(d)
+            reach = [_clear_reach(solid, point, sign * normal, radius) for sign in (1.0, -1.0)]
             if min(reach) < 0.2:
                 continue
             a = point + reach[0] * normal
@@ -348,16 +340,10 @@ def _place_crossing_movers(
                 direction = -direction
             if float(solid.clearance(point[None])[0]) < radius + MIN_GAP_M:
                 continue
-            reach = []
-            for sign in (-1.0, 1.0):  # behind the crossing point (its start), then beyond
-                d = 0.0
-                while d < 0.6:
-                    probe = point + sign * (d + 0.01) * direction
-                    if float(solid.clearance(probe[None])[0]) < radius + MIN_GAP_M:
-                        break
-                    d += 0.01
-                reach.append(d)
-            back, ahead = reach
+            # Behind the crossing point (its start), then beyond.
+            back, ahead = (
+                _clear_reach(solid, point, sign * direction, radius) for sign in (-1.0, 1.0)
+            )
             if back < 0.25 or ahead < 0.25:
                 continue
             pause = 0.0
@@ -394,3 +380,15 @@ def _shares_lane(a: np.ndarray, radius_a: float, b: np.ndarray, radius_b: float)
     gaps = np.hypot(*(a[:, None, :] - b[None, :, :]).transpose(2, 0, 1))
     touching = gaps < radius_a + radius_b + MIN_GAP_M
     return bool(touching.any(axis=1).mean() > 0.2 or touching.any(axis=0).mean() > 0.2)
+
+
+def _clear_reach(solid, point: np.ndarray, direction: np.ndarray, radius: float) -> float:
+    """How far (m, in 1 cm steps, at most 0.6 m) a disc of ``radius`` can move from ``point``
+    along the unit ``direction`` keeping ``MIN_GAP_M`` from everything in ``solid``."""
+    d = 0.0
+    while d < 0.6:
+        probe = point + (d + 0.01) * direction
+        if float(solid.clearance(probe[None])[0]) < radius + MIN_GAP_M:
+            break
+        d += 0.01
+    return d
