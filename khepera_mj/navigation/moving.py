@@ -28,8 +28,11 @@ class MotionEstimate:
     The nearest unexpected hit within ``range_m`` and the hits within ``cluster_m`` of it form
     a cluster; its centroid is tracked over ``window_s`` and its velocity is the least-squares
     slope. A jump of more than ``jump_m`` (another obstacle) restarts the track. Hits on a
-    static obstacle slide over its surface as the robot drives by, at most about the robot's
-    own speed, so only a velocity above ``moving_mps`` counts as motion.
+    static obstacle slide over its surface as the robot drives by (and sweep over it fast as
+    the robot turns), so only a velocity above ``moving_mps`` counts as motion, and only when
+    the cluster's hits, within the last ``evidence_s``, lay where an earlier ray saw through
+    (the ``intrusions`` of :meth:`update`, see :class:`~khepera_mj.navigation.tracks.RayHistory`):
+    something came into space seen free.
     """
 
     def __init__(
@@ -40,30 +43,52 @@ class MotionEstimate:
         min_span_s: float = 0.15,
         jump_m: float = 0.2,
         moving_mps: float = 0.2,
+        evidence_s: float = 1.0,
     ) -> None:
         self.range_m, self.cluster_m = range_m, cluster_m
         self.window_s, self.min_span_s = window_s, min_span_s
         self.jump_m, self.moving_mps = jump_m, moving_mps
+        self.evidence_s = evidence_s
         self.reset()
 
     def reset(self) -> None:
         """Forgets the track."""
         self._times: list[float] = []
         self._centres: list[np.ndarray] = []
+        self._intruded_s = -np.inf
 
     def update(
-        self, time_s: float, points: np.ndarray, xy: np.ndarray
+        self,
+        time_s: float,
+        points: np.ndarray,
+        xy: np.ndarray,
+        intrusions: np.ndarray | None = None,
     ) -> tuple[np.ndarray | None, np.ndarray | None]:
-        """Adds this period's unexpected hits; returns (cluster points, velocity) if moving."""
-        near = _near(points, xy, self.range_m)
+        """Adds this period's unexpected hits; returns (cluster points, velocity) if moving.
+
+        Args:
+            time_s: Episode time (s).
+            points: This period's unexpected hits (N, 2), world frame (m).
+            xy: The robot's position (m).
+            intrusions: Which hits lie where an earlier ray saw through (bool, N); ``None``
+                takes a fast cluster for a moving one without that evidence.
+        """
+        points = np.asarray(points, dtype=float).reshape(-1, 2)
+        within = np.hypot(*(points - xy).T) <= self.range_m if len(points) else np.zeros(0, bool)
+        near = points[within]
         if len(near) == 0:
             self._times, self._centres = [], []
+            self._intruded_s = -np.inf
             return None, None
         nearest = near[int(np.argmin(np.hypot(*(near - xy).T)))]
-        cluster = near[np.hypot(*(near - nearest).T) <= self.cluster_m]
+        member = np.hypot(*(near - nearest).T) <= self.cluster_m
+        cluster = near[member]
         centre = cluster.mean(axis=0)
         if self._centres and np.hypot(*(centre - self._centres[-1])) > self.jump_m:
             self._times, self._centres = [], []
+            self._intruded_s = -np.inf
+        if intrusions is None or np.asarray(intrusions, dtype=bool)[within][member].any():
+            self._intruded_s = time_s
         self._times.append(time_s)
         self._centres.append(centre)
         while self._times[0] < time_s - self.window_s:
@@ -74,7 +99,7 @@ class MotionEstimate:
         t = np.asarray(self._times) - self._times[0]
         c = np.asarray(self._centres)
         velocity = np.polyfit(t, c, 1)[0]
-        if np.hypot(*velocity) < self.moving_mps:
+        if np.hypot(*velocity) < self.moving_mps or time_s - self._intruded_s > self.evidence_s:
             return None, None
         return cluster, velocity
 
@@ -217,6 +242,7 @@ class MovingObstacles:
             p.motion_min_span_s,
             p.motion_jump_m,
             p.motion_min_mps,
+            p.motion_evidence_s,
         )
         self.reset()
 
@@ -231,10 +257,15 @@ class MovingObstacles:
         self.last_motion_s = -np.inf
 
     def update(
-        self, time_s: float, seen: np.ndarray, xy: np.ndarray
+        self,
+        time_s: float,
+        seen: np.ndarray,
+        xy: np.ndarray,
+        intrusions: np.ndarray | None = None,
     ) -> tuple[np.ndarray | None, np.ndarray | None]:
-        """This period's unexpected hits: the cluster seen moving and its velocity, if any."""
-        points, velocity = self.motion.update(time_s, seen, xy)
+        """This period's unexpected hits (and which lie in space seen free, see
+        :meth:`MotionEstimate.update`): the cluster seen moving and its velocity, if any."""
+        points, velocity = self.motion.update(time_s, seen, xy, intrusions)
         if points is not None:
             self.last_motion_s = time_s
         return points, velocity
@@ -425,9 +456,3 @@ class YieldDecision:
 def pairwise(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Distances (N, M) between points a (N, 2) and b (M, 2)."""
     return np.hypot(a[:, None, 0] - b[None, :, 0], a[:, None, 1] - b[None, :, 1])
-
-
-def _near(points: np.ndarray, xy: np.ndarray, radius: float) -> np.ndarray:
-    if len(points) == 0:
-        return points
-    return points[np.hypot(*(points - xy).T) <= radius]

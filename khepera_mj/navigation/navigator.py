@@ -24,6 +24,7 @@ from khepera_mj.geometry import KHEPERA_IV, RobotGeometry
 from khepera_mj.navigation.avoidance import AvoidanceTrigger, exit_rule_of
 from khepera_mj.navigation.moving import MovingObstacles, YieldDecision, YieldState
 from khepera_mj.navigation.params import NavigatorParams
+from khepera_mj.navigation.passage import Passage, PassageDecision, decide_passage
 from khepera_mj.navigation.perception import Percept, Perception
 from khepera_mj.navigation.progress import LoopDetector, ProgressChecker
 from khepera_mj.navigation.reference import Alignment, ReferenceFollower
@@ -201,6 +202,7 @@ class Navigator:
         self.loops.stop()
         self.mode = Mode.TRACKING
         self._avoid_since_s = 0.0
+        self.passage = PassageDecision(Passage.CLEAR)
         _reset(self.tracker)
         _reset(self.avoider)
 
@@ -281,9 +283,14 @@ class Navigator:
         crossing = yielding.crossing(ref.path, ref.path_s, s_now, sweep) if len(sweep) else None
         yielding.update_cross(crossing, s_now)
         at_goal = np.hypot(*(xy - self.goal_xy_m)) < self.goal_tolerance_m
+        if not at_goal:
+            family = self._pass(xy, percept, s_now, family)
         if at_goal:
             yielding.release()
+            self.passage = PassageDecision(Passage.CLEAR)
             family = Mode.ARRIVED
+        elif self.passage_holds:
+            pass
         elif yielding.holding:
             if yielding.update_hold(crossing, time_s, self.moving):
                 family = Mode.TRACKING
@@ -296,7 +303,7 @@ class Navigator:
             ref.wait_at(crossing.s_enter_m)  # hold where the path meets the sweep
             family = Mode.AVOIDING
         rim, bearing = self.trigger.polar(pose, memory)
-        if yielding.holding or family is Mode.ARRIVED:
+        if yielding.holding or self.passage_holds or family is Mode.ARRIVED:
             pass
         elif family is Mode.TRACKING and ref.aligning is Alignment.NONE:
             ahead = ref.path_between(s_now, s_now + self.params.avoidance.lookahead_m)
@@ -329,6 +336,58 @@ class Navigator:
                 _reset(self.tracker)
         return family
 
+    @property
+    def passage_holds(self) -> bool:
+        """Whether the robot waits short of a mover's corridor or backs out of it."""
+        return self.passage.passage in (Passage.WAIT, Passage.BACK)
+
+    def _robot_arclength(self, xy: np.ndarray, s_now: float) -> float:
+        """The arc length of the path point nearest the robot, within ``lookahead_m`` of the
+        reference point (m)."""
+        ref, reach = self.reference, self.params.passage.lookahead_m
+        i0, i1 = np.searchsorted(ref.path_s, (s_now - reach, s_now + reach))
+        window = ref.path[i0 : max(i1, i0 + 1)]
+        k = int(np.argmin(np.hypot(*(window - xy).T)))
+        return float(ref.path_s[i0 + k])
+
+    def _pass(self, xy: np.ndarray, percept: Percept, s_now: float, family: Mode) -> Mode:
+        """The decision on the moving tracks' time windows (see :mod:`.passage`), while
+        tracking or holding for one: wait short of a corridor, or back out of it, with the
+        reference at rest at the waiting point; go (hurrying, or at the reference's pace)
+        otherwise. Returns the mode family."""
+        p, ref = self.params.passage, self.reference
+        holding = self.passage_holds
+        following = family is Mode.TRACKING and ref.aligning is Alignment.NONE
+        if not p.enabled or not (following or holding):
+            if family is not Mode.TRACKING:
+                self.passage = PassageDecision(Passage.CLEAR)
+            return family
+        movers = percept.moving_tracks
+        if not movers:
+            decision = PassageDecision(Passage.CLEAR)
+        else:
+            s_robot = self._robot_arclength(xy, s_now)
+            i0, i1 = np.searchsorted(ref.path_s, (s_robot - p.behind_m, s_robot + p.lookahead_m))
+            keep = slice(i0, max(i1, i0 + 1), 2)
+            path, path_s = ref.path[keep], ref.path_s[keep]
+            trajectory = ref.trajectory
+            now = trajectory.time_at_arclength(s_robot)
+            times = np.array([trajectory.time_at_arclength(s) - now for s in path_s])
+            decision = decide_passage(
+                path, path_s, times, s_robot, movers, self.geometry.body_radius_m, p,
+                hurrying=self.passage.passage is Passage.HURRY,
+            )  # fmt: skip
+        self.passage = decision
+        if decision.passage in (Passage.WAIT, Passage.BACK):
+            if not holding:
+                self.yielding.release()
+            ref.wait_at(decision.s_wait_m)
+            return Mode.AVOIDING
+        if holding:  # the corridor is clear of the path, or it may be crossed: go on
+            _reset(self.tracker)
+            return Mode.TRACKING
+        return family
+
     def _act(
         self,
         family: Mode,
@@ -342,8 +401,18 @@ class Navigator:
         """The command of the mode this period ends in."""
         if family is Mode.ARRIVED:
             return Mode.ARRIVED, WheelSpeeds(0.0, 0.0), None
-        if self.yielding.holding:
-            # The reference waits where the path meets the sweep, at rest.
+        if self.passage.passage is Passage.BACK:
+            # Out of the mover's corridor, backwards the way the robot came.
+            p = self.params.passage
+            behind = max(self._robot_arclength(pose[:2], s_now) - self.passage.s_wait_m, 0.0)
+            v = -min(p.back_speed_mps, p.back_gain_per_s * behind)
+            return (
+                Mode.YIELDING,
+                wheel_speeds_from_unicycle(v, 0.0, self.geometry.wheel_base_m),
+                None,
+            )
+        if self.yielding.holding or self.passage_holds:
+            # The reference waits short of the sweep or the mover's corridor, at rest.
             return Mode.YIELDING, self.tracker(pose, _at_rest(reference), dt_s), None
         if family is Mode.AVOIDING:
             rim, _ = self.trigger.polar(pose, percept.memory)
@@ -365,9 +434,11 @@ class Navigator:
             # threat check is needed meanwhile.
             wheels = wheel_speeds_from_unicycle(0.0, turn, self.geometry.wheel_base_m)
             return Mode.ALIGNING, wheels, None
-        if self.yielding.crossing_now:
-            # Across the sweep in a hurry, behind the obstacle that has just gone by.
-            factor = self.yielding.speed_factor
+        hurry = self.passage.passage is Passage.HURRY
+        if self.yielding.crossing_now or hurry:
+            # Across the sweep in a hurry, behind the obstacle that has just gone by, or
+            # across a mover's corridor before it comes.
+            factor = self.params.passage.speed_factor if hurry else self.yielding.speed_factor
             wheels = self.tracker(pose, _sped_up(reference, factor), dt_s)
             self.reference.advance(dt_s, factor)
             return Mode.CROSSING, wheels, None
@@ -385,7 +456,7 @@ class Navigator:
         obstacle: Bug1's test). The watch then starts again."""
         if not self.replanner.enabled:
             return False
-        holding = self.yielding.holding
+        holding = self.yielding.holding or self.passage_holds
         looped = family is Mode.AVOIDING and not holding and self.loops.check(pose[:2])
         if looped or holding:
             self.progress.reset()
@@ -404,6 +475,7 @@ class Navigator:
         _reset(self.tracker)
         events["replanned"] = True
         self.yielding.release()
+        self.passage = PassageDecision(Passage.CLEAR)
         _reset(self.avoider)
         return Mode.TRACKING
 

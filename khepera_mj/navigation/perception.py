@@ -287,11 +287,15 @@ class Perception:
         return np.column_stack((px.ravel(), py.ravel()))
 
     def _track(
-        self, pose: np.ndarray, ranges_m: np.ndarray, seen: np.ndarray, time_s: float
+        self,
+        pose: np.ndarray,
+        ranges_m: np.ndarray,
+        seen: np.ndarray,
+        time_s: float,
+        intrusions: np.ndarray,
     ) -> tuple[Track, ...]:
         """Updates the obstacle tracks with this period's unexpected points, each marked when
         it lies where an earlier ray saw through; then keeps this period's rays (axes)."""
-        intrusions = self.rays.intrusions(seen, time_s)
         tracks = tuple(self.tracker.update(seen, time_s, intrusions))
         reach = np.where(np.isfinite(ranges_m), ranges_m, self.layout.max_ranges_m)
         valid = reach > 0.0
@@ -315,7 +319,10 @@ class Perception:
         unexpected = self.unexpected_mask(pose, ranges_m)
         seen = self.hit_points(pose, np.where(unexpected, ranges_m, np.inf))
         moving = self.moving
-        moving_points, moving_velocity = moving.update(time_s, seen, xy)
+        # Which hits lie where an earlier ray saw through: the evidence of motion (tracks and
+        # the motion estimate alike); without a tracker no rays are kept, and none is asked.
+        intrusions = None if self.rays is None else self.rays.intrusions(seen, time_s)
+        moving_points, moving_velocity = moving.update(time_s, seen, xy, intrusions)
         tracing = moving.tracing(time_s)
         sweep = moving.sweep
         if moving_points is not None or tracing:
@@ -332,7 +339,9 @@ class Perception:
 
             self.memory.carve(pose, ranges_m, forget=swept if tracing else None)
         sweep.forget(time_s)
-        tracks = () if self.tracker is None else self._track(pose, ranges_m, seen, time_s)
+        tracks = (
+            () if self.tracker is None else self._track(pose, ranges_m, seen, time_s, intrusions)
+        )
         self.memory.remember(seen, time_s, xy)
         memory = self.memory.points
         if len(sweep):

@@ -269,23 +269,38 @@ class ObstacleTracker:
 class RayHistory:
     """The rays of the last ``window_s``: which new points lie where a ray saw through.
 
-    A point that lies within ``across_m`` of an earlier ray, more than ``short_m`` short of
-    where that ray ended (its hit, or its range when it saw nothing), and was seen at least
-    ``min_age_s`` after it, is in space that ray saw free: whatever is there now came in.
+    A point that lies on an earlier ray, more than ``short_m`` short of where that ray ended
+    (its hit, or its range when it saw nothing), and was seen at least ``min_age_s`` after it,
+    is in space that ray saw free: whatever is there now came in.
+
+    "On the ray" is within ``across_m`` of its line, within ``spread_rad`` of it as seen from
+    its origin, *and* within ``grazing_rad`` of it as seen from its end. A ray that grazes a
+    static surface passes close to the surface's points short of its hit (within 1.5 cm over
+    9 cm at 10 deg), and one that passes a crate's corner near the robot passes close to the
+    corner, which a later ray hits: a fixed distance alone takes a wall driven along at a
+    shallow angle, or a corner turned at, for something that came into free space. Seen from
+    the hit, a grazed surface's points lie at the grazing angle off the ray, and a corner seen
+    from the origin lies at an angle off it too; a mover that steps into a ray lies on it.
 
     Args:
         window_s: How long rays are kept (s).
         min_age_s: How old a ray must be to count (s): a ray of the same period proves nothing.
         across_m: Distance (m) from the ray's line within which a point lies on it...
-        short_m: ...and how far short of the ray's end it must be (m): range noise.
+        short_m: ...how far short of the ray's end it must be (m): range noise...
+        spread_rad: ...the largest angle (rad) between the ray and the line from its origin to
+            the point (a turning robot's rays sweep: 0.01 rad is 0.1 rad/s over 0.1 s)...
+        grazing_rad: ...and the largest angle (rad) between the ray and the line from its end
+            to the point (the shallowest incidence taken for a surface the ray hit).
     """
 
     def __init__(
-        self, window_s: float, min_age_s: float = 0.1, across_m: float = 0.015,
-        short_m: float = 0.03,
+        self, window_s: float, min_age_s: float = 0.1, across_m: float = 0.005,
+        short_m: float = 0.03, spread_rad: float = 0.01, grazing_rad: float = 0.05,
     ) -> None:  # fmt: skip
         self.window_s, self.min_age_s = float(window_s), float(min_age_s)
         self.across_m, self.short_m = float(across_m), float(short_m)
+        self.spread_tan = float(np.tan(spread_rad))
+        self.grazing_tan = float(np.tan(grazing_rad))
         self.clear()
 
     def clear(self) -> None:
@@ -313,5 +328,8 @@ class RayHistory:
         rel = points[None, :, :] - o[:, None, :]
         along = (rel * d[:, None, :]).sum(axis=2)
         across = np.abs(rel[..., 0] * d[:, None, 1] - rel[..., 1] * d[:, None, 0])
-        inside = (along > 0.0) & (along < reach[:, None] - self.short_m)
-        return ((across < self.across_m) & inside).any(axis=0)
+        short = reach[:, None] - along
+        inside = (along > 0.0) & (short > self.short_m)
+        tolerance = np.minimum(self.spread_tan * along, self.grazing_tan * short)
+        on_ray = across < np.minimum(self.across_m, tolerance)
+        return (on_ray & inside).any(axis=0)
