@@ -30,7 +30,8 @@ class MotionEstimate:
     slope. A jump of more than ``jump_m`` (another obstacle) restarts the track. Hits on a
     static obstacle slide over its surface as the robot drives by (and sweep over it fast as
     the robot turns), so only a velocity above ``moving_mps`` counts as motion, and only when
-    the cluster's hits, within the last ``evidence_s``, lay where an earlier ray saw through
+    the cluster's hits, in ``evidence_periods`` periods of the last ``evidence_s``, lay where
+    an earlier ray saw through
     (the ``intrusions`` of :meth:`update`, see :class:`~khepera_mj.navigation.tracks.RayHistory`):
     something came into space seen free.
     """
@@ -44,18 +45,19 @@ class MotionEstimate:
         jump_m: float = 0.2,
         moving_mps: float = 0.2,
         evidence_s: float = 1.0,
+        evidence_periods: int = 2,
     ) -> None:
         self.range_m, self.cluster_m = range_m, cluster_m
         self.window_s, self.min_span_s = window_s, min_span_s
         self.jump_m, self.moving_mps = jump_m, moving_mps
-        self.evidence_s = evidence_s
+        self.evidence_s, self.evidence_periods = evidence_s, evidence_periods
         self.reset()
 
     def reset(self) -> None:
         """Forgets the track."""
         self._times: list[float] = []
         self._centres: list[np.ndarray] = []
-        self._intruded_s = -np.inf
+        self._intruded_s: list[float] = []
 
     def update(
         self,
@@ -78,7 +80,7 @@ class MotionEstimate:
         near = points[within]
         if len(near) == 0:
             self._times, self._centres = [], []
-            self._intruded_s = -np.inf
+            self._intruded_s = []
             return None, None
         nearest = near[int(np.argmin(np.hypot(*(near - xy).T)))]
         member = np.hypot(*(near - nearest).T) <= self.cluster_m
@@ -86,9 +88,11 @@ class MotionEstimate:
         centre = cluster.mean(axis=0)
         if self._centres and np.hypot(*(centre - self._centres[-1])) > self.jump_m:
             self._times, self._centres = [], []
-            self._intruded_s = -np.inf
+            self._intruded_s = []
         if intrusions is None or np.asarray(intrusions, dtype=bool)[within][member].any():
-            self._intruded_s = time_s
+            self._intruded_s.append(time_s)
+        while self._intruded_s and self._intruded_s[0] < time_s - self.evidence_s:
+            self._intruded_s.pop(0)
         self._times.append(time_s)
         self._centres.append(centre)
         while self._times[0] < time_s - self.window_s:
@@ -99,7 +103,8 @@ class MotionEstimate:
         t = np.asarray(self._times) - self._times[0]
         c = np.asarray(self._centres)
         velocity = np.polyfit(t, c, 1)[0]
-        if np.hypot(*velocity) < self.moving_mps or time_s - self._intruded_s > self.evidence_s:
+        evidence = intrusions is None or len(self._intruded_s) >= self.evidence_periods
+        if np.hypot(*velocity) < self.moving_mps or not evidence:
             return None, None
         return cluster, velocity
 
@@ -243,6 +248,7 @@ class MovingObstacles:
             p.motion_jump_m,
             p.motion_min_mps,
             p.motion_evidence_s,
+            p.motion_evidence_periods,
         )
         self.reset()
 

@@ -236,7 +236,8 @@ class YieldParams:
         motion_jump_m: ...restarting when its centre jumps this far...
         motion_min_mps: ...and only a velocity above this counts as motion...
         motion_evidence_s: ...when some of the cluster's hits lay, within this long, where an
-            earlier ray saw through (space seen free that something came into).
+            earlier ray saw through (space seen free that something came into)...
+        motion_evidence_periods: ...in at least this many control periods.
         sweep_memory_s: How long a point that something moved through is kept in the sweep.
         sweep_link_m: Swept points this close together belong to one obstacle's trace...
         sweep_min_points: ...which counts once it has this many points...
@@ -267,6 +268,7 @@ class YieldParams:
     motion_jump_m: float = 0.2
     motion_min_mps: float = 0.2
     motion_evidence_s: float = 1.0
+    motion_evidence_periods: int = 2
     sweep_memory_s: float = 20.0
     sweep_link_m: float = 0.3
     sweep_min_points: int = 5
@@ -348,7 +350,8 @@ class TrackParams:
         moving_mps: A track moves when its speed is above this...
         moving_sigmas: ...and above this many standard deviations of its speed estimate...
         evidence_s: ...and some of its points lay, within this long, where a ray had seen
-            through within ``ray_window_s`` before (space seen free that it came into).
+            through within ``ray_window_s`` before (space seen free that it came into)...
+        evidence_periods: ...in at least this many control periods.
         ray_window_s: How long the rays are kept for that test (s).
     """
 
@@ -364,6 +367,7 @@ class TrackParams:
     moving_mps: float = 0.04
     moving_sigmas: float = 1.0
     evidence_s: float = 1.0
+    evidence_periods: int = 2
     ray_window_s: float = 0.6
 
     def __post_init__(self) -> None:
@@ -376,7 +380,7 @@ class TrackParams:
                 "accel_mps2",
                 "ray_window_s",
             ),
-            at_least={"confirm_hits": 1},
+            at_least={"confirm_hits": 1, "evidence_periods": 1},
         )
         if self.extent_gain > 1.0:
             raise ValueError(f"TrackParams.extent_gain: expected <= 1, got {self.extent_gain!r}")

@@ -18,8 +18,10 @@ Static and moving obstacles go through the same path: a static one is a track wh
 stays near zero. The centre of the seen surface also slides while the robot drives or turns past
 a static obstacle (its rays sweep along the surface), so a velocity alone does not prove motion:
 a track counts as *moving* when its speed is above ``moving_mps`` and ``moving_sigmas`` standard
-deviations of its estimate **and** some of its points, within the last ``evidence_s``, lay where
-a ray had recently seen through (:class:`RayHistory`): something came into space seen free.
+deviations of its estimate **and** some of its points, in at least ``evidence_periods`` periods
+of the last ``evidence_s``, lay where a ray had recently seen through (:class:`RayHistory`):
+something came into space seen free (once may be a ray that passed a static corner by a hair;
+a mover that comes into a ray stays in space the older rays of the window saw free).
 The filter is a few lines of numpy (no well-kept 2-D constant-velocity tracker fits a 13-ray
 robot better); the assignment is ``scipy.optimize.linear_sum_assignment``.
 
@@ -117,7 +119,7 @@ class _Filter:
         self.time_s = time_s  # the time the state refers to
         self.last_seen_s = time_s
         self.confirmed = False
-        self.intruded_s = -np.inf  # when its points last lay in space recently seen free
+        self.intruded_s: list[float] = []  # when its points lay in space recently seen free
 
     def predict(self, time_s: float, accel: float) -> None:
         dt = time_s - self.time_s
@@ -216,7 +218,7 @@ class ObstacleTracker:
                 if cost[r, c] <= gate[r, 0]:
                     self._filters[r].correct(centres[c], radii[c], time_s, p)
                     if intruded[clusters[c]].any():
-                        self._filters[r].intruded_s = float(time_s)
+                        self._filters[r].intruded_s.append(float(time_s))
                     assigned_clusters.add(int(c))
                     self._seen_ids.add(self._filters[r].track_id)
         kept = []
@@ -230,7 +232,7 @@ class ObstacleTracker:
             if c not in assigned_clusters:
                 f = _Filter(self._next_id, centres[c], radii[c], time_s, p)
                 if intruded[clusters[c]].any():
-                    f.intruded_s = float(time_s)
+                    f.intruded_s.append(float(time_s))
                 self._next_id += 1
                 self._filters.append(f)
                 self._seen_ids.add(f.track_id)
@@ -251,7 +253,7 @@ class ObstacleTracker:
             f.confirmed
             and speed > p.moving_mps
             and speed > p.moving_sigmas * sigma
-            and self._time_s - f.intruded_s <= p.evidence_s
+            and _recent(f.intruded_s, self._time_s - p.evidence_s) >= p.evidence_periods
         )
         return Track(
             track_id=f.track_id,
@@ -264,6 +266,14 @@ class ObstacleTracker:
             last_seen_s=f.last_seen_s,
             moving=bool(moving),
         )
+
+
+def _recent(times_s: list[float], since_s: float) -> int:
+    """How many of the times (increasing) are at or after ``since_s``; older ones are dropped
+    from the list."""
+    while times_s and times_s[0] < since_s:
+        times_s.pop(0)
+    return len(times_s)
 
 
 class RayHistory:

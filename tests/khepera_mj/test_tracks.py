@@ -240,3 +240,17 @@ def test_a_crate_that_crosses_in_front_of_the_robot_is_a_moving_track():
         seen_moving += [track.velocity_mps for track in percept.moving_tracks]
     assert seen_moving, "the crossing crate was never a moving track"
     assert np.median([v[0] for v in seen_moving]) < -0.04  # coming nearer (-x)
+
+
+@pytest.mark.parametrize(("intruded_periods", "moving"), [(1, False), (2, True)])
+def test_a_fast_track_moves_only_with_evidence_in_evidence_periods(intruded_periods, moving):
+    """One period of evidence may be a ray that passed a static corner by a hair; a mover
+    that came into the rays gives it in several."""
+    rng = np.random.default_rng(3)
+    tracker = ObstacleTracker(TrackParams(evidence_periods=2))
+    v = np.array([0.2, 0.0])
+    for k in range(40):
+        hits = _hits(np.array([0.3, 0.4]) + v * k * DT_S, 0.05, (0, 0), rng)
+        intrusions = np.full(len(hits), 30 <= k < 30 + intruded_periods)
+        (track,) = tracker.update(hits, k * DT_S, intrusions)
+    assert track.speed_mps > 0.1 and track.moving is moving
