@@ -298,14 +298,14 @@ class RayHistory:
         across_m: Distance (m) from the ray's line within which a point lies on it...
         short_m: ...how far short of the ray's end it must be (m): range noise...
         spread_rad: ...the largest angle (rad) between the ray and the line from its origin to
-            the point (a turning robot's rays sweep: 0.01 rad is 0.1 rad/s over 0.1 s)...
+            the point (a turning robot's rays sweep: 0.02 rad is 0.2 rad/s over 0.1 s)...
         grazing_rad: ...and the largest angle (rad) between the ray and the line from its end
             to the point (the shallowest incidence taken for a surface the ray hit).
     """
 
     def __init__(
-        self, window_s: float, min_age_s: float = 0.1, across_m: float = 0.005,
-        short_m: float = 0.03, spread_rad: float = 0.01, grazing_rad: float = 0.05,
+        self, window_s: float, min_age_s: float = 0.1, across_m: float = 0.01,
+        short_m: float = 0.03, spread_rad: float = 0.02, grazing_rad: float = 0.05,
     ) -> None:  # fmt: skip
         self.window_s, self.min_age_s = float(window_s), float(min_age_s)
         self.across_m, self.short_m = float(across_m), float(short_m)
