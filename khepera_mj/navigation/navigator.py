@@ -4,8 +4,10 @@ Each control period :meth:`Navigator.step` perceives (:mod:`.perception`), decid
 :class:`Mode` with hysteresis, and acts: the tracker against the reference sampled at the
 reference clock (:mod:`.reference`), or the avoider on the nearest unexpected point
 (:mod:`.avoidance`), or a turn in place, or a hold for an obstacle seen moving
-(:mod:`.moving`). Beyond the paper, a watchdog (:mod:`.progress`) replans from where the robot
-is (:mod:`.replanner`) when it stalls or goes round an obstacle back onto its own track. The
+(:mod:`.moving`), or the decision on the moving tracks' time windows: go, hurry, wait short
+of a mover's corridor or back out of it (:mod:`.passage`). Beyond the paper, a watchdog
+(:mod:`.progress`) replans from where the robot is (:mod:`.replanner`) when it stalls or goes
+round an obstacle back onto its own track. The
 safety shield filters the command afterwards (:class:`khepera_mj.safety.SafetyShield`). Pure
 numpy: it reads poses and rangefinder distances, never MuJoCo.
 """
@@ -41,8 +43,9 @@ class Mode(enum.IntEnum):
     """What the navigator is doing; its integer value is what the task observes.
 
     ``TRACKING``, ``ALIGNING`` (turning in place before tracking resumes) and ``CROSSING``
-    (tracking faster across a moving obstacle's sweep) follow the reference; ``AVOIDING`` (the
-    avoider drives) and ``YIELDING`` (holding for a moving obstacle) leave it waiting.
+    (tracking faster across a moving obstacle's sweep, or a mover's corridor before it comes)
+    follow the reference; ``AVOIDING`` (the avoider drives) and ``YIELDING`` (holding for a
+    moving obstacle, or backing out of its corridor) leave it waiting.
     """
 
     TRACKING = 0
