@@ -7,9 +7,9 @@ reference clock (:mod:`.reference`), or the avoider on the nearest unexpected po
 (:mod:`.moving`), or the decision on the moving tracks' time windows: go, hurry, wait short
 of a mover's corridor or back out of it (:mod:`.passage`). Beyond the paper, a watchdog
 (:mod:`.progress`) replans from where the robot is (:mod:`.replanner`) when it stalls or goes
-round an obstacle back onto its own track. The
-safety shield filters the command afterwards (:class:`khepera_mj.safety.SafetyShield`). Pure
-numpy: it reads poses and rangefinder distances, never MuJoCo.
+round an obstacle back onto its own track. The safety shield filters the command afterwards
+(:class:`khepera_mj.safety.SafetyShield`). Pure numpy: it reads poses and rangefinder
+distances, never MuJoCo.
 """
 
 from __future__ import annotations
