@@ -23,7 +23,7 @@ from khepera_mj.navigation.moving import YieldState
 from khepera_mj.navigation.reference import Alignment
 from planners.roadmap import PlannerParams
 from planners.trajectory import ReferenceTrajectory
-from planners.world import Box, WorldMap, distance_to_polyline
+from planners.world import Box, Circle, WorldMap, distance_to_polyline
 
 WORLD = WorldMap(3.0, 2.0, (Box(1.4, 0.0, 1.6, 0.6),))
 R = KHEPERA_IV.body_radius_m
@@ -313,3 +313,53 @@ def test_navigator_params_are_checked_by_group():
         Navigator(straight_navigator().trajectory, WORLD, None, Avoider(), (2.7, 1.0), 0.0)
     params = NavigatorParams()
     assert dataclasses.replace(params.yield_, patience_s=3.0).patience_s == 3.0
+
+
+def _drive(pose: np.ndarray, wheels: WheelSpeeds, dt: float) -> np.ndarray:
+    v, w = unicycle_from_wheel_speeds(wheels, L)
+    heading = pose[2] + 0.5 * w * dt
+    return np.array(
+        [
+            pose[0] + v * dt * math.cos(heading),
+            pose[1] + v * dt * math.sin(heading),
+            pose[2] + w * dt,
+        ]
+    )
+
+
+def test_the_robot_backs_out_of_a_crossing_movers_corridor_and_goes_on_behind_it():
+    """A drum (0.05 m radius) crossing the straight path at x = 1.2 (0.1 m/s, +y) comes into
+    the robot's forward rays 0.4 m ahead: its corridor covers the path where the robot is, so
+    the navigator backs out (the passage BACK, mode YIELDING), never touches it, waits only
+    outside its corridor, and goes on behind it to the goal."""
+    from controllers.kanayama import KanayamaTracker
+    from khepera_mj.navigation.passage import Passage
+
+    line = np.linspace((0.3, 1.0), (2.7, 1.0), 6)
+    trajectory = ReferenceTrajectory.from_control_points(line, speed_mps=0.15)
+    known = WorldMap(3.0, 2.0, ())
+    nav = Navigator(trajectory, known, KanayamaTracker(), Avoider(), goal_xy_m=(2.7, 1.0))
+    layout = KHEPERA_IV.sensors
+    pose, dt, radius = np.array([0.3, 1.0, 0.0]), 0.05, 0.05
+    passages, modes, gaps = [], [], []
+    for k in range(int(40 / dt)):
+        t = k * dt
+        drum_y = 0.62 + 0.1 * t  # its centre is on the path (y = 1) at 3.8 s
+        world = WorldMap(3.0, 2.0, (Circle(1.2, drum_y, radius),))
+        bearing = pose[2] + layout.angles_rad
+        directions = np.column_stack((np.cos(bearing), np.sin(bearing)))
+        ranges = world.raycast(pose[:2] + layout.rim_radius_m * directions, directions)
+        ranges = np.where(ranges <= layout.max_ranges_m, ranges, np.inf)
+        step = nav.step(pose, ranges, t, dt)
+        passages.append(nav.passage.passage)
+        modes.append(step.mode)
+        if step.arrived:
+            break
+        gaps.append(float(np.hypot(pose[0] - 1.2, pose[1] - drum_y)) - R - radius)
+        if nav.passage.passage is Passage.WAIT and abs(nav.reference.sample().v_mps) < 1e-9:
+            assert abs(pose[0] - 1.2) > radius + R  # waiting outside the drum's corridor
+        pose = _drive(pose, step.wheels, dt)
+    assert Passage.BACK in passages
+    assert any(mode is Mode.YIELDING for mode in modes)
+    assert min(gaps) > 0.0
+    assert step.arrived
