@@ -36,6 +36,13 @@ if TYPE_CHECKING:
 
 #: Towards an obstacle faster than this (m/s) counts as driving into it (passive safety).
 APPROACH_MPS = 0.02
+#: A move opens the gap when it adds more than this to the clearance (m).
+_TOLERANCE_M = 1e-4
+#: Heading changes (rad) searched, nearest first, for a way out when the shield stops a robot
+#: (signs relative to the side tried first).
+_FREE_HEADING_TURNS_RAD = tuple(
+    sign * math.radians(deg) for deg in range(5, 181, 5) for sign in (1.0, -1.0)
+)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -45,6 +52,9 @@ class ShieldParams:
     Attributes:
         enabled: Filter the navigator's commands (``False`` sends them as they are).
         stop_distance_m: The body must stay at least this far from every obstacle point (m).
+            Once closer than that, a move passes that opens the gap or keeps at least
+            ``slide_distance_m`` (sliding along a wall or through a slot).
+        slide_distance_m: See ``stop_distance_m`` (m, at most the stop distance).
         horizon_s: How far ahead the commanded arc is predicted (s).
         samples: Points along the predicted arc that are checked.
         scales: Fractions of the commanded linear speed tried, largest first.
@@ -52,6 +62,9 @@ class ShieldParams:
         moving_margin_m: Extra clearance kept from a moving obstacle (m).
         escape_speed_mps: Top speed of the "back off" and "go on" escapes (m/s), tried at a
             third, two thirds and all of it (passive safety, see :func:`shield`).
+        steer_turns_radps: When no fraction of the commanded linear speed keeps clear and
+            nothing moves, the turn rate is changed by these amounts (rad/s, to either side,
+            smallest first) and the nearest command that keeps clear is sent; empty: stop.
         unstick_turn_radps: While avoiding, with the way ahead blocked (nothing of the linear
             speed let through) and hardly any turn asked for, the robot turns in place at this
             rate (rad/s) instead.
@@ -59,12 +72,14 @@ class ShieldParams:
 
     enabled: bool = True
     stop_distance_m: float = 0.012
+    slide_distance_m: float = 0.006
     horizon_s: float = 0.4
     samples: int = 5
     scales: tuple[float, ...] = (1.0, 0.7, 0.45, 0.25, 0.1, 0.0)
     moving_horizon_s: float = 1.2
     moving_margin_m: float = 0.03
     escape_speed_mps: float = 0.2
+    steer_turns_radps: tuple[float, ...] = (0.25, 0.5, 1.0, 1.5, 2.0)
     unstick_turn_radps: float = 1.0
 
     def __post_init__(self) -> None:
@@ -76,6 +91,18 @@ class ShieldParams:
                 raise ValueError(f"{name}: expected a finite number > 0, got {value!r}")
         if not (math.isfinite(self.stop_distance_m) and self.stop_distance_m >= 0):
             raise ValueError(f"stop_distance_m: expected >= 0, got {self.stop_distance_m!r}")
+        if any(not (math.isfinite(dw) and dw > 0) for dw in self.steer_turns_radps) or list(
+            self.steer_turns_radps
+        ) != sorted(self.steer_turns_radps):
+            raise ValueError(
+                "steer_turns_radps: expected increasing finite numbers > 0, "
+                f"got {self.steer_turns_radps}"
+            )
+        if not (0.0 <= self.slide_distance_m <= self.stop_distance_m):
+            raise ValueError(
+                f"slide_distance_m: expected between 0 and stop_distance_m "
+                f"({self.stop_distance_m}), got {self.slide_distance_m!r}"
+            )
         if self.samples < 1:
             raise ValueError(f"samples: expected >= 1, got {self.samples!r}")
         if (
@@ -137,16 +164,22 @@ def shield(
     moving_velocity_mps: np.ndarray | None = None,
     geometry: RobotGeometry = KHEPERA_IV,
     tracks: Sequence[Track] = (),
+    prefer_turn: int = 0,
 ) -> tuple[WheelSpeeds, float]:
     """Scales the commanded linear speed down until the predicted arc stays clear.
 
     Static points are checked over ``horizon_s``. Points of an obstacle seen moving (with its
     estimated velocity) and moving obstacle tracks (centre, velocity, extent) are predicted
     forward over ``moving_horizon_s``; the shield never lets through a command whose
-    predicted arc comes within the stop distance plus ``moving_margin_m`` of them. When no
-    scaled command keeps clear, the robot gets out of the way (passive safety): of "stop",
-    "back off" and "go on", those that do not drive towards a mover within reach faster
-    than :data:`APPROACH_MPS`, it takes the one that keeps the largest predicted clearance.
+    predicted arc comes within the stop distance plus ``moving_margin_m`` of them.
+
+    When no scaled command keeps clear and nothing moves, the nearest command with another
+    turn rate (``steer_turns_radps``) that keeps clear is sent; failing that, the robot turns
+    in place (at ``unstick_turn_radps``) towards the nearest heading from which driving
+    straight on keeps clear, or, with none, as commanded. When no scaled command keeps clear
+    of what moves, the robot gets out of the way (passive safety): of "stop", "back off" and
+    "go on", those that do not drive towards a mover within reach faster than
+    :data:`APPROACH_MPS`, it takes the one that keeps the largest predicted clearance.
 
     Args:
         pose: ``(x_m, y_m, heading_rad)``, world frame.
@@ -158,6 +191,8 @@ def shield(
         moving_velocity_mps: Its estimated velocity (2,), world frame (m/s).
         geometry: The robot's body radius and wheel base.
         tracks: Moving obstacle tracks (:class:`~khepera_mj.navigation.tracks.Track`).
+        prefer_turn: Of two equal changes of turn rate or heading, the side tried first: +1
+            left, -1 right, 0 the side the command turns to (right when it goes straight).
 
     Returns:
         The wheel speeds to send and the fraction of the linear speed that was kept (1.0 when
@@ -170,27 +205,60 @@ def shield(
     moving = bool(movers)
     times_m = _linspace(0.0, params.moving_horizon_s, 4 * params.samples)
 
-    def clearance_for(v_try: float) -> tuple[float, float]:
+    def clearance_for(v_try: float, w_try: float = w) -> tuple[float, float]:
         times = _linspace(params.horizon_s / params.samples, params.horizon_s, params.samples)
-        static = _clearance(predicted_positions(pose, v_try, w, times), points, known_map).min()
+        arc = predicted_positions(pose, v_try, w_try, times)
+        static = _clearance(arc, points, known_map).min()
         if not moving:
             return static, np.inf
-        robot = predicted_positions(pose, v_try, w, times_m)
+        robot = predicted_positions(pose, v_try, w_try, times_m)
         return static, min(_gap(robot, times_m, *m) for m in movers)
 
     if v == 0.0 and not moving:
         return wheels, 1.0
     here = _clearance(pose[None, :2], points, known_map)[0]
+    # Already inside the stop distance (the obstacle seen late, a slot), a move must open the
+    # gap, or keep the slide distance, so that the robot can slide along a wall or through a
+    # slot it is already in instead of standing still.
+    slide = geometry.body_radius_m + params.slide_distance_m
+
+    def keeps_clear(static: float) -> bool:
+        if static >= needed:
+            return True
+        return here < needed and (static > here + _TOLERANCE_M or static >= slide)
+
     for scale in params.scales:
+        if scale == 0.0 and not moving and v != 0.0:
+            break  # standing still is the last resort, after the steering below
         static, dynamic = clearance_for(scale * v)
-        static_ok = static >= needed or (here < needed and static > here + 1e-4) or v == 0.0
-        if static_ok and dynamic >= needed + params.moving_margin_m:
+        if (keeps_clear(static) or v == 0.0) and dynamic >= needed + params.moving_margin_m:
             if scale == 1.0:
                 return wheels, 1.0
             return wheel_speeds_from_unicycle(scale * v, w, base), scale
         if v == 0.0:
             break
     if not moving:
+        # Nothing moves: of the commands with another turn rate, the nearest one that keeps
+        # clear (least change of turn first, then the most speed), so that a robot whose
+        # tracker points it at a wall it is already close to slides along instead of standing
+        # still (a safety filter projects the command onto the admissible set); none: stop.
+        side = prefer_turn or (1 if w > 0.0 else -1)
+        for w_try in _turns(w, params.steer_turns_radps, side):
+            for scale in params.scales[:-1]:
+                static, _ = clearance_for(scale * v, w_try)
+                if keeps_clear(static):
+                    return wheel_speeds_from_unicycle(scale * v, w_try, base), scale
+        # No move at this heading either (the robot faces a wall it is close to): turn in
+        # place towards the nearest heading from which driving straight on keeps clear.
+        probe = math.copysign(params.scales[-2] * abs(v), v)
+        times = _linspace(params.horizon_s / params.samples, params.horizon_s, params.samples)
+        for turn in _FREE_HEADING_TURNS_RAD:
+            turn *= side
+            heading = np.array([pose[0], pose[1], pose[2] + turn])
+            arc = predicted_positions(heading, probe, 0.0, times)
+            if keeps_clear(_clearance(arc, points, known_map).min()):
+                rate = math.copysign(params.unstick_turn_radps, turn)
+                return wheel_speeds_from_unicycle(0.0, rate, base), 0.0
         return wheel_speeds_from_unicycle(0.0, w, base), 0.0
     # Passive safety: no command keeps clear of what moves; get out of its way without
     # driving into anything: of the escapes (standing still, backing off or going on at each
@@ -210,6 +278,12 @@ def shield(
             best_v, best = v_try, score
     fraction = best_v / v if v != 0.0 else 0.0
     return wheel_speeds_from_unicycle(best_v, w, base), float(fraction)
+
+
+def _turns(w_radps: float, offsets_radps: tuple[float, ...], side: int) -> tuple[float, ...]:
+    """The turn rates tried instead of ``w_radps``: each offset to either side, nearest
+    first, ``side`` (+1 left, -1 right) before the other."""
+    return tuple(w_radps + sign * side * dw for dw in offsets_radps for sign in (1.0, -1.0))
 
 
 def _escapes(speed_mps: float) -> tuple[float, ...]:
@@ -298,6 +372,7 @@ class SafetyShield:
             percept.moving_velocity_mps,
             self.geometry,
             percept.moving_tracks,
+            prefer_turn=step.view.prefer_side if step.view is not None else 0,
         )
         if kept == 0.0 and step.view is not None:
             wheels = self._unstick(wheels, step.view.prefer_side)

@@ -176,3 +176,86 @@ def test_the_shield_never_lets_the_robot_drive_into_a_predicted_collision():
     mover = track.predict(times)
     gap = np.hypot(*(robot - mover).T).min() - track.radius_m - R
     assert gap >= params.stop_distance_m  # a little less than the margin on a finer grid
+
+
+def _wall(x_m: float, y0_m: float, y1_m: float) -> np.ndarray:
+    """Points every 5 mm along the line x = x_m from y0_m to y1_m."""
+    return np.array([[x_m, y] for y in np.arange(y0_m, y1_m + 1e-9, 0.005)])
+
+
+def _arc_clearance(pose, wheels, points, params: ShieldParams | None = None) -> float:
+    params = params or ShieldParams()
+    v, w = unicycle_from_wheel_speeds(wheels, L)
+    times = np.linspace(params.horizon_s / params.samples, params.horizon_s, params.samples)
+    arc = predicted_positions(pose, v, w, times)
+    return float(np.hypot(*(arc[:, None, :] - points[None]).transpose(2, 0, 1)).min())
+
+
+def test_a_robot_already_in_a_slot_drives_on_through_it():
+    # Walls 8 mm from the body on both sides: inside the 12 mm stop distance, outside the
+    # 6 mm slide distance. Straight on along the slot keeps 8 mm: it is let through.
+    params = ShieldParams()
+    gap = 0.008
+    slot = np.vstack((_wall(-R - gap, -0.2, 0.4), _wall(R + gap, -0.2, 0.4)))
+    pose = np.array([0.0, 0.0, math.pi / 2])
+    ahead = wheel_speeds_from_unicycle(0.15, 0.0, L)
+    out, kept = shield(pose, ahead, slot, None, params)
+    assert kept == 1.0 and out == ahead
+    # Aimed 30 deg into the left wall, no fraction of the straight command keeps 6 mm: it is
+    # steered away from the wall (turned right), not stopped, and its arc keeps 6 mm.
+    skew = np.array([0.0, 0.0, math.pi / 2 + math.radians(30)])
+    out, kept = shield(skew, ahead, slot, None, params)
+    v, w = unicycle_from_wheel_speeds(out, L)
+    assert kept > 0.0 and v > 0.0 and w < 0.0
+    assert _arc_clearance(skew, out, slot) >= R + params.slide_distance_m
+    # At 45 deg no forward arc keeps 6 mm: it turns in place, to the right (back along the
+    # slot), at the unstick rate.
+    steep = np.array([0.0, 0.0, math.pi / 2 + math.radians(45)])
+    out, kept = shield(steep, ahead, slot, None, params)
+    v, w = unicycle_from_wheel_speeds(out, L)
+    assert kept == 0.0 and v == pytest.approx(0.0, abs=1e-12)
+    assert w == pytest.approx(-params.unstick_turn_radps)
+
+
+def test_closer_than_the_slide_distance_only_moves_that_open_the_gap_pass():
+    params = ShieldParams()
+    here = R + 0.004  # 4 mm from the wall on the left
+    wall = _wall(-here, -0.3, 0.3)
+    pose = np.array([0.0, 0.0, math.pi / 2])  # facing along the wall
+    ahead = wheel_speeds_from_unicycle(0.15, 0.0, L)
+    out, kept = shield(pose, ahead, wall, None, params)
+    v, _ = unicycle_from_wheel_speeds(out, L)
+    if v != 0.0:
+        assert _arc_clearance(pose, out, wall) > here
+    # Facing the wall head on at 4 mm, nothing forward opens the gap from this heading: the
+    # robot turns in place towards a heading from which it can drive away.
+    facing = np.array([0.0, 0.0, math.pi])
+    out, kept = shield(facing, ahead, wall, None, params)
+    v, w = unicycle_from_wheel_speeds(out, L)
+    assert kept == 0.0 and v == pytest.approx(0.0, abs=1e-12)
+    assert abs(w) == pytest.approx(params.unstick_turn_radps)
+
+
+def test_whatever_the_shield_sends_keeps_clear_on_random_scenes():
+    # The invariant behind every branch without movers: the command sent either stands still,
+    # or its predicted arc keeps the stop distance, opens the gap, or (inside the stop
+    # distance) keeps the slide distance.
+    rng = np.random.default_rng(7)
+    params = ShieldParams()
+    needed = R + params.stop_distance_m
+    slide = R + params.slide_distance_m
+    for _ in range(300):
+        points = rng.uniform(-0.25, 0.25, size=(rng.integers(1, 30), 2))
+        near = np.hypot(*points.T) < R + 0.002
+        points = points[~near]
+        if len(points) == 0:
+            continue
+        pose = np.array([0.0, 0.0, rng.uniform(-math.pi, math.pi)])
+        wheels = WheelSpeeds(*rng.uniform(-0.4, 0.4, size=2))
+        out, _ = shield(pose, wheels, points, None, params)
+        v, _ = unicycle_from_wheel_speeds(out, L)
+        if abs(v) < 1e-12:
+            continue
+        here = float(np.hypot(*points.T).min())
+        arc = _arc_clearance(pose, out, points)
+        assert arc >= needed or (here < needed and (arc > here or arc >= slide - 1e-12))
