@@ -52,8 +52,8 @@ class ShieldParams:
     Attributes:
         enabled: Filter the navigator's commands (``False`` sends them as they are).
         stop_distance_m: The body must stay at least this far from every obstacle point (m).
-            Once closer than that, a move passes that opens the gap or keeps at least
-            ``slide_distance_m`` (sliding along a wall or through a slot).
+            Once closer than that, a move passes that opens the gap; when none does, one
+            that keeps at least ``slide_distance_m`` (sliding along a wall or through a slot).
         slide_distance_m: See ``stop_distance_m`` (m, at most the stop distance).
         horizon_s: How far ahead the commanded arc is predicted (s).
         samples: Points along the predicted arc that are checked.
@@ -174,9 +174,10 @@ def shield(
     predicted arc comes within the stop distance plus ``moving_margin_m`` of them.
 
     When no scaled command keeps clear and nothing moves, the nearest command with another
-    turn rate (``steer_turns_radps``) that keeps clear is sent; failing that, the robot turns
-    in place (at ``unstick_turn_radps``) towards the nearest heading from which driving
-    straight on keeps clear, or, with none, as commanded. When no scaled command keeps clear
+    turn rate (``steer_turns_radps``) that keeps clear is sent; failing that, a robot already
+    inside the stop distance may keep just ``slide_distance_m``; failing that, it turns in
+    place (at ``unstick_turn_radps``) towards the nearest heading from which driving straight
+    on keeps clear, or, with none, as commanded. When no scaled command keeps clear
     of what moves, the robot gets out of the way (passive safety): of "stop", "back off" and
     "go on", those that do not drive towards a mover within reach faster than
     :data:`APPROACH_MPS`, it takes the one that keeps the largest predicted clearance.
@@ -217,15 +218,14 @@ def shield(
     if v == 0.0 and not moving:
         return wheels, 1.0
     here = _clearance(pose[None, :2], points, known_map)[0]
-    # Already inside the stop distance (the obstacle seen late, a slot), a move must open the
-    # gap, or keep the slide distance, so that the robot can slide along a wall or through a
-    # slot it is already in instead of standing still.
     slide = geometry.body_radius_m + params.slide_distance_m
 
-    def keeps_clear(static: float) -> bool:
+    def keeps_clear(static: float, sliding: bool = False) -> bool:
+        """The stop distance kept, or, already inside it, the gap opened; ``sliding``: or
+        the slide distance kept."""
         if static >= needed:
             return True
-        return here < needed and (static > here + _TOLERANCE_M or static >= slide)
+        return here < needed and (static > here + _TOLERANCE_M or (sliding and static >= slide))
 
     for scale in params.scales:
         if scale == 0.0 and not moving and v != 0.0:
@@ -238,27 +238,30 @@ def shield(
         if v == 0.0:
             break
     if not moving:
-        # Nothing moves: of the commands with another turn rate, the nearest one that keeps
-        # clear (least change of turn first, then the most speed), so that a robot whose
-        # tracker points it at a wall it is already close to slides along instead of standing
-        # still (a safety filter projects the command onto the admissible set); none: stop.
+        # Nothing moves: the nearest command that keeps clear (a safety filter projects the
+        # command onto the admissible set), so that a robot whose tracker points it at a wall
+        # it is close to goes on instead of standing still: another turn rate (least change
+        # first, then the most speed); then, already inside the stop distance (a slot, an
+        # obstacle seen late), the same commands keeping only the slide distance; then a turn
+        # in place towards the nearest heading from which driving straight on keeps clear.
         side = prefer_turn or (1 if w > 0.0 else -1)
-        for w_try in _turns(w, params.steer_turns_radps, side):
-            for scale in params.scales[:-1]:
-                static, _ = clearance_for(scale * v, w_try)
-                if keeps_clear(static):
-                    return wheel_speeds_from_unicycle(scale * v, w_try, base), scale
-        # No move at this heading either (the robot faces a wall it is close to): turn in
-        # place towards the nearest heading from which driving straight on keeps clear.
+        turns = _turns(w, params.steer_turns_radps, side)
+        for sliding, tried in ((False, turns), (True, (w, *turns))):
+            for w_try in tried:
+                for scale in params.scales[:-1]:
+                    static, _ = clearance_for(scale * v, w_try)
+                    if keeps_clear(static, sliding):
+                        return wheel_speeds_from_unicycle(scale * v, w_try, base), scale
         probe = math.copysign(params.scales[-2] * abs(v), v)
         times = _linspace(params.horizon_s / params.samples, params.horizon_s, params.samples)
-        for turn in _FREE_HEADING_TURNS_RAD:
-            turn *= side
-            heading = np.array([pose[0], pose[1], pose[2] + turn])
-            arc = predicted_positions(heading, probe, 0.0, times)
-            if keeps_clear(_clearance(arc, points, known_map).min()):
-                rate = math.copysign(params.unstick_turn_radps, turn)
-                return wheel_speeds_from_unicycle(0.0, rate, base), 0.0
+        for sliding in (False, True):
+            for turn in _FREE_HEADING_TURNS_RAD:
+                turn *= side
+                heading = np.array([pose[0], pose[1], pose[2] + turn])
+                arc = predicted_positions(heading, probe, 0.0, times)
+                if keeps_clear(_clearance(arc, points, known_map).min(), sliding):
+                    rate = math.copysign(params.unstick_turn_radps, turn)
+                    return wheel_speeds_from_unicycle(0.0, rate, base), 0.0
         return wheel_speeds_from_unicycle(0.0, w, base), 0.0
     # Passive safety: no command keeps clear of what moves; get out of its way without
     # driving into anything: of the escapes (standing still, backing off or going on at each
