@@ -37,7 +37,8 @@ def collect(
     """Runs every episode the claims need and returns their metrics, keyed by name.
 
     The tracking claims are measured on two references: the default route (the optimum found
-    by shortcutting: straight stretches and tight arcs) and the paper's own planner's route
+    by shortcutting, its corners clothoid transitions of bounded sharpness) and the paper's own
+    planner's route
     (a B-spline through the roadmap nodes, keyed ``paper-tracking@paper-route``).
 
     Args:
@@ -117,10 +118,9 @@ def markdown(data: dict[str, Any]) -> str:
         ),
         (
             "| SMC's wheel velocities are steadier | Figs. 16, 19 | mean abs wheel acceleration "
-            f"(m/s^2), default route: SMC {accel(smc)}, fuzzy {accel(fuzzy)}, the reference "
-            f"itself {_fmt(smc['reference_wheel_speed_variation'], 1, 3)} (its curvature jumps "
-            "where arcs meet straights; the SMC follows them, the fuzzy tracker smooths them "
-            f"and lags); paper's planner's route: SMC {accel(psmc)}, fuzzy {accel(pfuzzy)}, "
+            f"(m/s^2), default route (clothoid corners): SMC {accel(smc)}, fuzzy {accel(fuzzy)}, "
+            f"the reference itself {_fmt(smc['reference_wheel_speed_variation'], 1, 3)}; "
+            f"paper's planner's route: SMC {accel(psmc)}, fuzzy {accel(pfuzzy)}, "
             f"the reference {_fmt(psmc['reference_wheel_speed_variation'], 1, 3)} | "
             f"{_yes(steadier[0])} / {_yes(steadier[1])} |"
         ),
@@ -158,8 +158,8 @@ def markdown(data: dict[str, Any]) -> str:
     off, on = data["plans"]["off"], data["plans"]["on"]
     rows.append(
         "| the B-spline/Dijkstra route is distance-optimal (paper-s1) | 24 control points | "
-        f"paper's method: {off[0]:.3f} x the shortest path ({off[2]} control points); with "
-        f"shortcutting (default): {on[0]:.3f} x ({on[2]} control points) | "
+        f"paper's method: {off[0]:.3f} x the shortest path ({off[2]} control points); "
+        f"shortcut with clothoid corners (default): {on[0]:.3f} x ({on[2]} control points) | "
         f"{_yes(off[0] < 1.05)} / {_yes(on[0] < 1.05)} |"
     )
     return "\n".join(rows)

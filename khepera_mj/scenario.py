@@ -90,11 +90,9 @@ class PlannerSection:
     seed: int = setting(0, low=0)
     clearance_m: float = setting(0.05, key="clearance", low=0.0)
     shortcut: bool = True
-    # Clothoid corners of bounded sharpness, with shortcut only. Off by default for now: the
-    # smoothed route keeps its clearance, but with it 5 of the 30 built-in runs enter an
-    # inflated region after an avoidance or touch an obstacle (README, "Smoothed routes", for
-    # the causes).
-    smooth: bool = False
+    # Clothoid corners of bounded sharpness (curvature continuous), with shortcut only; false
+    # keeps the B-spline hug of the optimum, whose curvature jumps where arcs meet straights.
+    smooth: bool = True
     sharpness_1pm2: float = setting(250.0, key="sharpness", low=0.0, low_open=True)
 
 

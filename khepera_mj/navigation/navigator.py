@@ -306,6 +306,12 @@ class Navigator:
                 self._avoid_since_s = time_s
                 self.loops.start(xy)
                 _reset(self.avoider)
+            elif ref.rejoining:  # handed back beside the obstacle: connect once clear
+                s_join = ref.rejoin_point(xy, s_now, memory)
+                if s_join is not None:
+                    ref.connect(xy, s_join)
+                    events["rejoined"] = True
+                    _reset(self.tracker)
         elif family is Mode.AVOIDING and self.trigger.may_exit(
             self._avoid_since_s, time_s, len(memory)
         ):
@@ -316,7 +322,7 @@ class Navigator:
                     ref.connect(xy, s_join)
                     events["rejoined"] = True
                 else:
-                    ref.resume_at(xy, s_join)
+                    ref.resume_at(xy, s_join, memory)
                 family = Mode.TRACKING
                 _reset(self.tracker)
         if family is not Mode.ARRIVED and self._stalled(family, pose, time_s):

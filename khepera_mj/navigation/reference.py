@@ -53,6 +53,9 @@ class ReferenceFollower:
             approach).
         time_s: The reference clock (s): ``trajectory`` is sampled there.
         aligning: The turn in place pending before tracking resumes.
+        rejoining: Tracking resumed after a ``clear-ahead`` exit with an obstacle between the
+            robot and the path (see :meth:`resume_at`): until the robot is back within
+            ``distance_m`` of the path, every period looks for a clear connector to it.
     """
 
     def __init__(
@@ -78,6 +81,7 @@ class ReferenceFollower:
         self._set_path()
         self.time_s = 0.0
         self.aligning = Alignment.NONE
+        self.rejoining = False
         self._pending: ReferenceTrajectory | None = None  # a new route after its lead-in
 
     def _set_path(self) -> None:
@@ -135,6 +139,7 @@ class ReferenceFollower:
         self._set_path()
         self.time_s = 0.0
         self.aligning = Alignment.CONNECTOR
+        self.rejoining = False
 
     def take_pending(self) -> bool:
         """Follows the route waiting behind a lead-in, if there is one."""
@@ -189,6 +194,7 @@ class ReferenceFollower:
         if np.hypot(*(self.goal_xy_m - xy)) < 1e-3:
             return False
         planned = self._planned
+        self.rejoining = False
         inflation = self.body_radius_m + self.approach.known_clearance_m
         clear, _ = self._segments_out_of(inflation, xy, self.goal_xy_m[None])
         if clear[0]:
@@ -210,12 +216,44 @@ class ReferenceFollower:
         """The arc length of the path point nearest ``xy`` in ``[s_wait, s_wait + search_m]``."""
         return float(self.trajectory.nearest_arclength(xy, s_wait, self.rejoin.search_m))
 
-    def resume_at(self, xy: np.ndarray, s_m: float) -> None:
+    def resume_at(self, xy: np.ndarray, s_m: float, memory: np.ndarray | None = None) -> None:
         """Tracking resumes at arc length ``s_m`` of the reference (a ``clear-ahead`` exit),
         after a turn in place when the robot is next to a known obstacle (see
-        :meth:`resume_aligns`)."""
+        :meth:`resume_aligns`).
+
+        Where the straight way back to that point is not clear (:meth:`way_back_clear`, with
+        the remembered points ``memory``), the avoider has left the robot on the far side of
+        the obstacle from the path, and the tracker, closing on a reference point beyond it,
+        would cut round it (into a known obstacle's inflated region where one is near):
+        :attr:`rejoining` is set, and :meth:`rejoin_point` offers a connector once one is
+        clear.
+        """
         self.time_s = self.trajectory.time_at_arclength(s_m)
         self.aligning = Alignment.RESUME if self.resume_aligns(xy) else Alignment.NONE
+        points = np.zeros((0, 2)) if memory is None else memory
+        self.rejoining = not self.way_back_clear(xy, s_m, points)
+
+    def way_back_clear(self, xy: np.ndarray, s_m: float, memory: np.ndarray) -> bool:
+        """Whether the robot is within ``distance_m`` of the path point at arc length
+        ``s_m``, or the straight segment to it keeps clear of the known map's inflated region
+        and of the remembered points (M, 2) as a connector must (see :meth:`join_point`)."""
+        end = self.trajectory.positions_at_arclength(np.array([float(s_m)]))
+        if float(np.hypot(*(end[0] - xy))) <= self.rejoin.distance_m:
+            return True
+        ok, _ = self._straight_ways(xy, end, memory)
+        return bool(ok[0])
+
+    def rejoin_point(self, xy: np.ndarray, s_now: float, memory: np.ndarray) -> float | None:
+        """While :attr:`rejoining`: the join point of a clear connector from ``xy`` (see
+        :meth:`join_point`, searched from the path point nearest the robot at or beyond the
+        reference's arc length ``s_now``), or ``None`` while there is none. Once the robot is
+        within ``distance_m`` of the path, rejoining ends (``None``)."""
+        s_near = self.nearest_ahead(xy, s_now)
+        near = self.trajectory.positions_at_arclength(np.array([s_near]))[0]
+        if float(np.hypot(*(near - xy))) <= self.rejoin.distance_m:
+            self.rejoining = False
+            return None
+        return self.join_point(xy, s_near, s_now, memory)
 
     def resume_aligns(self, xy: np.ndarray) -> bool:
         """Whether tracking, resumed at the nearest path point after a ``clear-ahead`` exit,
@@ -267,6 +305,23 @@ class ReferenceFollower:
         needed = min(inflation_m, here) - 1e-6
         return (self.known_map.clearance(samples) >= needed).all(axis=1), samples
 
+    def _straight_ways(
+        self, xy: np.ndarray, ends: np.ndarray, memory: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Whether the straight segment from ``xy`` to each end (C, 2) keeps the centre
+        ``known_clearance_m`` beyond the body radius from the known map and the body
+        ``body_margin_m`` from every remembered point (M, 2), never coming nearer to either
+        than the robot already is; and each segment's smallest distance to each point (C, M)."""
+        ok, samples = self._segments_out_of(self._rejoin_inflation_m, xy, ends)
+        if not len(memory):
+            return ok, np.zeros((len(ends), 0))
+        body = self.body_radius_m + self.rejoin.body_margin_m
+        now = np.hypot(*(memory - xy).T)  # (M,)
+        gaps = np.hypot(*(samples[:, :, None, :] - memory[None, None]).transpose(3, 0, 1, 2))
+        gaps = gaps.min(axis=1)  # (C, M)
+        ok &= (gaps >= np.minimum(body, now)[None] - 1e-6).all(axis=1)
+        return ok, gaps
+
     def join_point(
         self, xy: np.ndarray, s_from: float, s_wait: float, memory: np.ndarray
     ) -> float | None:
@@ -294,14 +349,9 @@ class ReferenceFollower:
         if not far.any():
             return None
         candidates, ends = candidates[far], ends[far]
-        ok, samples = self._segments_out_of(self._rejoin_inflation_m, xy, ends)
+        ok, gaps = self._straight_ways(xy, ends, memory)
         if len(memory):
-            body = self.body_radius_m + r.body_margin_m
             rel = memory - xy
-            now = np.hypot(*rel.T)  # (M,)
-            gaps = np.hypot(*(samples[:, :, None, :] - memory[None, None]).transpose(3, 0, 1, 2))
-            gaps = gaps.min(axis=1)  # (C, M)
-            ok &= (gaps >= np.minimum(body, now)[None] - 1e-6).all(axis=1)
             # Once the robot faces along the connector, a point in its front cone within the
             # path margin would start a new avoidance: none may be there.
             direction = np.arctan2(*(ends - xy)[:, ::-1].T)
