@@ -322,7 +322,7 @@ class Navigator:
                     ref.connect(xy, s_join)
                     events["rejoined"] = True
                 else:
-                    ref.resume_at(xy, s_join, memory)
+                    ref.resume_at(xy, s_join, memory, float(pose[2]))
                 family = Mode.TRACKING
                 _reset(self.tracker)
         if family is not Mode.ARRIVED and self._stalled(family, pose, time_s):

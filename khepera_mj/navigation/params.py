@@ -170,7 +170,11 @@ class RejoinParams:
             waiting)...
         resume_align_rad: ...until its heading is within this of the reference's: the
             tracker's transient from a large heading error cuts corners (measured: into a
-            known obstacle's inflated region by up to 4 cm on paper-s3).
+            known obstacle's inflated region by up to 4 cm on paper-s3)...
+        resume_align_toward_rad: ...or within this where the robot's heading closes on the
+            known map faster than the reference's (measured: 24 deg towards the upper wall's
+            end, 4 mm outside the tolerance band, took the fuzzy tracker 6 mm into it on
+            paper-s3 with smoothed corners).
         join_step_m: Spacing of the candidate join points along the path.
         connector_step_m: Spacing of the connector's control points (< 2 mm off the path).
     """
@@ -188,6 +192,7 @@ class RejoinParams:
     turn_radps: float = 1.5
     resume_align_near_m: float = 0.03
     resume_align_rad: float = math.radians(35.0)
+    resume_align_toward_rad: float = math.radians(5.0)
     join_step_m: float = 0.02
     connector_step_m: float = 0.025
 
@@ -196,7 +201,7 @@ class RejoinParams:
             self,
             positive=("turn_radps", "join_step_m", "connector_step_m"),
             optional=("known_clearance_m",),
-            open_angles=("align_rad", "resume_align_rad"),
+            open_angles=("align_rad", "resume_align_rad", "resume_align_toward_rad"),
             half_turns=("front_half_angle_rad",),
         )
 

@@ -82,6 +82,7 @@ class ReferenceFollower:
         self.time_s = 0.0
         self.aligning = Alignment.NONE
         self.rejoining = False
+        self._resume_tolerance_rad = self.rejoin.resume_align_rad
         self._pending: ReferenceTrajectory | None = None  # a new route after its lead-in
 
     def _set_path(self) -> None:
@@ -216,7 +217,13 @@ class ReferenceFollower:
         """The arc length of the path point nearest ``xy`` in ``[s_wait, s_wait + search_m]``."""
         return float(self.trajectory.nearest_arclength(xy, s_wait, self.rejoin.search_m))
 
-    def resume_at(self, xy: np.ndarray, s_m: float, memory: np.ndarray | None = None) -> None:
+    def resume_at(
+        self,
+        xy: np.ndarray,
+        s_m: float,
+        memory: np.ndarray | None = None,
+        heading_rad: float | None = None,
+    ) -> None:
         """Tracking resumes at arc length ``s_m`` of the reference (a ``clear-ahead`` exit),
         after a turn in place when the robot is next to a known obstacle (see
         :meth:`resume_aligns`).
@@ -227,11 +234,29 @@ class ReferenceFollower:
         would cut round it (into a known obstacle's inflated region where one is near):
         :attr:`rejoining` is set, and :meth:`rejoin_point` offers a connector once one is
         clear.
+
+        The turn in place next to a known obstacle ends within ``resume_align_rad`` of the
+        reference's heading, or within ``resume_align_toward_rad`` where the robot's heading
+        ``heading_rad`` (when given) closes on the known map faster than the reference's does:
+        a heading error of 20-30 deg towards a wall the robot is 1-2 cm outside the inflated
+        region of is enough for the tracker's transient to cross into it.
         """
         self.time_s = self.trajectory.time_at_arclength(s_m)
         self.aligning = Alignment.RESUME if self.resume_aligns(xy) else Alignment.NONE
+        self._resume_tolerance_rad = self.rejoin.resume_align_rad
+        if self.aligning is Alignment.RESUME and heading_rad is not None:
+            reference = self.trajectory.sample_at_arclength(s_m).heading_rad
+            if self._closing_rate(xy, heading_rad) < min(self._closing_rate(xy, reference), 0.0):
+                self._resume_tolerance_rad = self.rejoin.resume_align_toward_rad
         points = np.zeros((0, 2)) if memory is None else memory
         self.rejoining = not self.way_back_clear(xy, s_m, points)
+
+    def _closing_rate(self, xy: np.ndarray, heading_rad: float, step_m: float = 0.02) -> float:
+        """How the known map's clearance changes over ``step_m`` along ``heading_rad`` from
+        ``xy`` (m; negative: closing on an obstacle)."""
+        ahead = xy + step_m * np.array([math.cos(heading_rad), math.sin(heading_rad)])
+        both = self.known_map.clearance(np.vstack((xy, ahead)))
+        return float(both[1] - both[0]) - 1e-9
 
     def way_back_clear(self, xy: np.ndarray, s_m: float, memory: np.ndarray) -> bool:
         """Whether the robot is within ``distance_m`` of the path point at arc length
@@ -270,7 +295,8 @@ class ReferenceFollower:
         if self.aligning is Alignment.NONE:
             return None
         r = self.rejoin
-        tolerance = r.resume_align_rad if self.aligning is Alignment.RESUME else r.align_rad
+        resume = self.aligning is Alignment.RESUME
+        tolerance = self._resume_tolerance_rad if resume else r.align_rad
         if not abs(heading_error_rad) > tolerance:
             return None
         return float(np.clip(3.0 * heading_error_rad, -r.turn_radps, r.turn_radps))

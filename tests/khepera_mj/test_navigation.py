@@ -54,12 +54,15 @@ def _entries_while_tracking(result, tolerance_m: float) -> int:
     region (robot radius + clearance, less ``tolerance_m`` for the tracking error) to inside.
 
     An avoidance may end next to a known wall (the safety shield keeps the body off it); the
-    tracker then starts inside the inflated region, which is not an entry.
+    tracker then starts inside the inflated region, which is not an entry. Nor is a step spent
+    turning in place (``ALIGNING``: no forward command), where the centre moves only as the
+    body coasts to rest from the avoider's last command.
     """
     scenario = result.task.scenario
     inflation = KHEPERA_IV.body_radius_m + scenario.planner.clearance_m - tolerance_m
     clearance = scenario.known_map.clearance(result.series["pose"][:, :2])
-    tracking = mode_family(result.series["mode"]) == Mode.TRACKING
+    modes = result.series["mode"]
+    tracking = (mode_family(modes) == Mode.TRACKING) & (modes != int(Mode.ALIGNING))
     inside = clearance < inflation
     entered = inside[1:] & ~inside[:-1] & tracking[1:] & tracking[:-1]
     return int(np.count_nonzero(entered))

@@ -152,6 +152,42 @@ def test_clear_ahead_resumes_with_a_turn_in_place_only_next_to_a_known_obstacle(
         assert v > 0 and w == pytest.approx(0.0, abs=1e-9)  # the tracker's command
 
 
+def test_a_clear_ahead_hand_back_behind_the_obstacle_connects_once_a_way_is_clear():
+    nav = straight_navigator()  # exit_rule="clear-ahead"
+    at_arclength(nav, 0.5)
+    ranges = no_echo()
+    ranges[0] = 0.12  # an unexpected point on the path at x = 0.99
+    assert nav.step(np.array([0.8, 1.0, 0.0]), ranges, 0.0, 0.02).mode is Mode.AVOIDING
+    obstacle = nav.perception.unexpected_points(np.array([0.8, 1.0, 0.0]), ranges)
+    # Deflected below it, facing along the path: the nearest path point (1.0, 1.0) is right
+    # behind the remembered point, so the straight way back is not clear.
+    out = nav.step(np.array([1.0, 0.82, 0.0]), no_echo(), 1.0, 0.02)
+    assert out.mode is Mode.TRACKING and not out.events.rejoined
+    assert nav.reference.rejoining
+    # The next period finds a connector round the point: turn in place, then along it.
+    out = nav.step(np.array([1.0, 0.82, 0.0]), no_echo(), 1.02, 0.02)
+    assert out.events.rejoined and out.mode is Mode.ALIGNING
+    assert not nav.reference.rejoining
+    path = nav.trajectory.polyline(0.01)
+    np.testing.assert_allclose(path[0], [1.0, 0.82], atol=1e-9)
+    np.testing.assert_allclose(path[-1], [2.7, 1.0], atol=1e-9)
+    assert distance_to_polyline(obstacle, path).min() > R + 0.02  # body margin kept
+    assert WORLD.clearance(path).min() > R + PlannerParams().clearance_m  # known map too
+
+
+def test_a_clear_ahead_hand_back_with_a_clear_way_back_just_resumes():
+    nav = straight_navigator()
+    at_arclength(nav, 0.5)
+    ranges = no_echo()
+    ranges[0] = 0.12
+    assert nav.step(np.array([0.8, 1.0, 0.0]), ranges, 0.0, 0.02).mode is Mode.AVOIDING
+    # Beyond the point and below the path: the way up to the path is clear of it.
+    out = nav.step(np.array([1.25, 0.85, 0.0]), no_echo(), 1.0, 0.02)
+    assert out.mode is Mode.TRACKING and not nav.reference.rejoining
+    out = nav.step(np.array([1.25, 0.85, 0.0]), no_echo(), 1.02, 0.02)
+    assert out.mode is Mode.TRACKING and not out.events.rejoined
+
+
 def test_a_hold_on_a_sweep_where_nothing_moves_any_more_ends_after_the_patience():
     # A trace across the path at x = 1.3, as a shuttle would leave it: the robot tracks up to
     # the yield distance (0.2 m) short of it and holds there.

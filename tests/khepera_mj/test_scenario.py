@@ -158,7 +158,8 @@ def test_overrides_are_validated():
         parse_override("navigator.speed")
     sharp = apply_overrides(scenario, dict([parse_override("planner.sharpness=100")]))
     assert sharp.planner.sharpness_1pm2 == 100.0 and scenario.planner.sharpness_1pm2 == 250.0
-    assert apply_overrides(scenario, {"planner.smooth": True}).planner.smooth is True
+    assert scenario.planner.smooth is True  # the default
+    assert apply_overrides(scenario, {"planner.smooth": False}).planner.smooth is False
 
 
 def test_builtin_files_are_valid_toml_with_descriptions():
@@ -238,9 +239,9 @@ def test_every_navigator_parameter_has_a_set_key_that_reaches_the_task():
 def test_smoothing_switch_reaches_the_planner_and_the_speed_profile():
     from khepera_mj.task import REFERENCE_WHEEL_ACCEL_MPS2, plan_reference
 
-    base = load_scenario("paper-s1")
-    rough_plan, rough = plan_reference(base)
-    smooth_plan, smooth = plan_reference(apply_overrides(base, {"planner.smooth": True}))
+    base = load_scenario("paper-s1")  # smoothed by default
+    rough_plan, rough = plan_reference(apply_overrides(base, {"planner.smooth": False}))
+    smooth_plan, smooth = plan_reference(base)
     assert rough_plan.method == "visibility" and rough.max_wheel_accel_mps2 is None
     assert smooth_plan.method == "smoothed"
     assert smooth.max_wheel_accel_mps2 == REFERENCE_WHEEL_ACCEL_MPS2
@@ -248,7 +249,8 @@ def test_smoothing_switch_reaches_the_planner_and_the_speed_profile():
     # The paper's planner ignores the switch: route and timing as without it.
     paper = {"planner.shortcut": False}
     paper_plan, paper_ref = plan_reference(apply_overrides(base, paper))
-    both_plan, both_ref = plan_reference(apply_overrides(base, {**paper, "planner.smooth": True}))
+    unsmoothed = {**paper, "planner.smooth": False}
+    both_plan, both_ref = plan_reference(apply_overrides(base, unsmoothed))
     assert both_plan.method == "paper" and both_ref.max_wheel_accel_mps2 is None
     assert both_plan.control_points.tobytes() == paper_plan.control_points.tobytes()
     assert both_ref.duration_s == paper_ref.duration_s
