@@ -213,7 +213,8 @@ def write_readme(path: str | Path, table: str) -> None:
     _, tail = rest.split(END, 1)
     block = (
         f"{BEGIN}\nRegenerate with `{COMMAND}` (seed 0, about 40 s here). Where two "
-        "verdicts stand, the first is on the default route (shortcut), the second on the "
+        "verdicts stand, the first is on the default route (shortcut, clothoid corners), the "
+        "second on the "
         f"paper's planner's route (`--set planner.shortcut=false`).\n\n{table}\n{END}"
     )
     write_text(path, head + block + tail, "--readme")
