@@ -103,8 +103,9 @@ def test_a_robot_stuck_at_a_moved_obstacle_replans_and_reaches_the_goal():
     # Seed 4 moves paper-s3's unexpected obstacles along the route: the avoidance of the
     # bottle leaves the robot 12 mm from the upper wall, where it stays from 24 s on (the
     # shield stops every forward move the tracker asks for, towards a reference that has run
-    # on round the wall's end).
-    jitter = {"disturbances.obstacle_jitter": 0.15}
+    # on round the wall's end). Measured on the unsmoothed route (`planner.smooth = false`):
+    # on the default smoothed one this seed reaches the goal without a replan.
+    jitter = {"disturbances.obstacle_jitter": 0.15, "planner.smooth": False}
     stuck = evaluate("paper-s3", seed=4, overrides={**jitter, "navigator.replan": False})
     assert not stuck.metrics["reached_goal"] and stuck.metrics["replans"] == 0
     result = evaluate("paper-s3", seed=4, overrides=jitter)
@@ -277,7 +278,8 @@ def test_reward_is_progress_along_the_reference_without_jumps(name, avoider):
 
 def test_yielding_to_the_moving_obstacle_avoids_contact_on_scenario_4():
     """By default the robot waits where its path meets the shuttle's sweep and crosses once the
-    shuttle has gone by; without the yield, reactive avoidance alone is caught by it."""
+    shuttle has gone by; without the yield, reactive avoidance alone is caught by it (on the
+    unsmoothed route: on the smoothed one, timed differently, it happens to slip through)."""
     result = evaluate("paper-s4", tracker="smc", avoider="fuzzy")
     m = result.metrics
     assert m["reached_goal"] and m["collisions"] == 0
@@ -285,6 +287,7 @@ def test_yielding_to_the_moving_obstacle_avoids_contact_on_scenario_4():
         "paper-s4",
         tracker="smc",
         avoider="fuzzy",
+        overrides={"planner.smooth": False},
         navigator_params=NavigatorParams(yield_=YieldParams(enabled=False)),
     ).metrics
     assert reactive["collisions"] > 0
