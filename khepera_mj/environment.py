@@ -2,8 +2,8 @@
 
 :class:`NavigationEnvironment` is a :class:`dm_control.composer.Environment` with the same
 step semantics (hooks, observation updates, termination, the ``legacy_step`` state that keeps
-position- and velocity-dependent fields up to date after every substep) and two savings on the
-substeps of a control step, both exact:
+position- and velocity-dependent fields up to date after every substep) and three savings on the
+substeps of a control step, all exact:
 
 * MuJoCo is called directly (``mj_step2`` then ``mj_step1``, what ``Physics.step`` does with
   ``legacy_step``), and the physics-error check (``Physics.check_invalid_state``) wraps the
@@ -18,6 +18,8 @@ substeps of a control step, both exact:
   ``before_substep`` hook follows it that may read sensors: an entity declares that its
   substep hooks never do with a class attribute ``substep_hooks_read_sensors = False`` (the
   moving obstacles do).
+* The observation updater is called only from the first substep an enabled observable samples
+  (before it, its call would only count the substep; the count is added at once).
 
 An RK4 model or ``legacy_step=False`` takes composer's own step. A physics error is raised at
 the end of the control step in which MuJoCo reported it (composer raises it after the substep).
@@ -69,12 +71,15 @@ class SubstepPlan:
         after_substep: Whether any ``after_substep`` hook is non-trivial.
         first_sensed: Index of the first substep (0-based) from which sensors are computed;
             0 computes them on every substep.
+        first_observed: Index of the first substep whose end state an enabled observable
+            samples; the observation updater has nothing to do after the ones before it.
     """
 
     physics: object
     before_substep: bool
     after_substep: bool
     first_sensed: int
+    first_observed: int
 
 
 class NavigationEnvironment(composer.Environment):
@@ -119,6 +124,7 @@ class NavigationEnvironment(composer.Environment):
         for obs in self._task.observables.values():
             if obs.enabled:
                 first = min(first, _first_read(obs, n))
+        observed = first
         # ... or by hooks that run between substeps.
         if task_after or after or extra_after:
             first = 0
@@ -130,6 +136,7 @@ class NavigationEnvironment(composer.Environment):
             before_substep=bool(before or task_before or extra_before),
             after_substep=bool(after or task_after or extra_after),
             first_sensed=first,
+            first_observed=observed,
         )
         self._plan = plan
         return plan
@@ -152,6 +159,10 @@ class NavigationEnvironment(composer.Environment):
         opt = model.opt
         flags = opt.disableflags
         n = self._n_sub_steps
+        # The updater's per-substep call only counts the substep until an observable is due
+        # (see _first_read): the count of the substeps before that is added at once.
+        observed = min(plan.first_observed, n - 1)
+        updater._step_counter += observed
         try:
             with physics.check_invalid_state():
                 if plan.first_sensed > 0 and not flags & _SENSOR_OFF:
@@ -166,7 +177,7 @@ class NavigationEnvironment(composer.Environment):
                         mujoco.mj_step1(model, data)
                         if plan.after_substep:
                             hooks.after_substep(proxy, random_state)
-                        if i < n - 1:
+                        if observed <= i < n - 1:
                             updater.update()
                 finally:
                     opt.disableflags = flags

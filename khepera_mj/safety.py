@@ -94,9 +94,18 @@ def predicted_positions(
     """Positions (K, 2) on the arc driven at constant (v, w) from ``pose`` (eq. 1, exact)."""
     x, y, a = pose
     half = 0.5 * w_radps * times_s
-    chord = v_mps * times_s * np.sinc(half / np.pi)
+    # np.sinc(half / pi), spelled out (the same operations, without its wrapper's cost).
+    arg = np.pi * (half / np.pi)
+    arg = np.where(arg, arg, _EPS)
+    chord = v_mps * times_s * (np.sin(arg) / arg)
     heading = a + half
-    return np.column_stack((x + chord * np.cos(heading), y + chord * np.sin(heading)))
+    out = np.empty((len(heading), 2))
+    out[:, 0] = x + chord * np.cos(heading)
+    out[:, 1] = y + chord * np.sin(heading)
+    return out
+
+
+_EPS = float(np.finfo(float).eps)
 
 
 def time_to_collision(

@@ -130,6 +130,7 @@ class ObstacleMemory:
         pose: np.ndarray,
         ranges_m: np.ndarray,
         forget: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
+        rays: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
     ) -> None:
         """Forgets remembered points that a ray now sees through (the obstacle has moved).
 
@@ -142,20 +143,23 @@ class ObstacleMemory:
             forget: ``None`` to drop every point seen through; or a function called with the
                 points seen through (K, 2) and whether each is proved gone (K,) (see
                 ``PerceptionParams.proof_ray_m``), that says which to drop.
+            rays: :func:`sensor_rays` of ``pose`` and ``ranges_m`` when the caller has them.
         """
         if len(self._points) == 0:
             return
-        pose = np.asarray(pose, dtype=float)
-        ranges = np.asarray(ranges_m, dtype=float)
-        reach = np.where(np.isfinite(ranges), ranges, self._max_ranges)
-        valid = reach > 0.0  # an ultrasonic 0 ("too near to measure") carves nothing
-        bearing = pose[2] + self._angles[valid]
-        direction = np.column_stack((np.cos(bearing), np.sin(bearing)))
-        origin = pose[:2] + self.layout.rim_radius_m * direction
+        if rays is None:
+            rays = sensor_rays(
+                np.asarray(pose, dtype=float),
+                np.asarray(ranges_m, dtype=float),
+                self._angles,
+                self._max_ranges,
+                self.layout.rim_radius_m,
+            )
+        origin, direction, reach = rays
         rel = self._points[None, :, :] - origin[:, None, :]
         along = (rel * direction[:, None, :]).sum(axis=2)
         across = np.abs(rel[..., 0] * direction[:, None, 1] - rel[..., 1] * direction[:, None, 0])
-        short = (along > 0.0) & (along < reach[valid][:, None] - 0.03)
+        short = (along > 0.0) & (along < reach[:, None] - 0.03)
         seen_through = (across < 0.015) & short
         keep = ~seen_through.any(axis=0)
         carved = self._points[~keep]
@@ -217,6 +221,7 @@ class Perception:
         self.moving = moving
         self.memory = ObstacleMemory(params, layout)
         self._angles = layout.angles_rad
+        self._max_ranges = layout.max_ranges_m
         self._fans = layout.beam_half_angles_rad
 
     def reset(self) -> None:
@@ -287,18 +292,13 @@ class Perception:
         return np.column_stack((px.ravel(), py.ravel()))
 
     def _track(
-        self, pose: np.ndarray, ranges_m: np.ndarray, seen: np.ndarray, time_s: float
+        self, rays: tuple[np.ndarray, np.ndarray, np.ndarray], seen: np.ndarray, time_s: float
     ) -> tuple[Track, ...]:
         """Updates the obstacle tracks with this period's unexpected points, each marked when
         it lies where an earlier ray saw through; then keeps this period's rays (axes)."""
         intrusions = self.rays.intrusions(seen, time_s)
         tracks = tuple(self.tracker.update(seen, time_s, intrusions))
-        reach = np.where(np.isfinite(ranges_m), ranges_m, self.layout.max_ranges_m)
-        valid = reach > 0.0
-        bearing = pose[2] + self._angles[valid]
-        directions = np.column_stack((np.cos(bearing), np.sin(bearing)))
-        origins = pose[:2] + self.layout.rim_radius_m * directions
-        self.rays.add(origins, directions, reach[valid], time_s)
+        self.rays.add(*rays, time_s)
         return tracks
 
     def perceive(self, pose: np.ndarray, ranges_m: np.ndarray, time_s: float) -> Percept:
@@ -318,7 +318,13 @@ class Perception:
         moving_points, moving_velocity = moving.update(time_s, seen, xy)
         tracing = moving.tracing(time_s)
         sweep = moving.sweep
-        if moving_points is not None or tracing:
+        carving = (moving_points is not None or tracing) and len(self.memory)
+        rays = None
+        if carving or self.tracker is not None:
+            rays = sensor_rays(
+                pose, ranges_m, self._angles, self._max_ranges, self.layout.rim_radius_m
+            )
+        if carving:
             # Something moves: the trail it leaves in the memory is not there any more, and
             # (while yielding is on) that trail is where it sweeps.
 
@@ -330,9 +336,9 @@ class Perception:
                 sweep.add(carved[off_map & crossed], time_s)
                 return sweep.contains(carved)
 
-            self.memory.carve(pose, ranges_m, forget=swept if tracing else None)
+            self.memory.carve(pose, ranges_m, forget=swept if tracing else None, rays=rays)
         sweep.forget(time_s)
-        tracks = () if self.tracker is None else self._track(pose, ranges_m, seen, time_s)
+        tracks = () if self.tracker is None else self._track(rays, seen, time_s)
         self.memory.remember(seen, time_s, xy)
         memory = self.memory.points
         if len(sweep):
@@ -348,6 +354,35 @@ class Perception:
             moving_velocity_mps=moving_velocity,
             tracks=tracks,
         )
+
+
+def sensor_rays(
+    pose: np.ndarray,
+    ranges_m: np.ndarray,
+    angles_rad: np.ndarray,
+    max_ranges_m: np.ndarray,
+    rim_radius_m: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The rays of a period's readings, from the rim along each sensor's axis.
+
+    Args:
+        pose: ``(x_m, y_m, heading_rad)``, world frame.
+        ranges_m: The readings (``inf``: no echo).
+        angles_rad: Each sensor's bearing on the body (see :class:`SensorLayout`)...
+        max_ranges_m: ...its maximum range (m)...
+        rim_radius_m: ...and the radius (m) of the rim the sensors sit on.
+
+    Returns:
+        Origins (K, 2) and unit directions (K, 2), world frame, and how far each ray reached
+        (K,) m: its reading, or the maximum range when it saw nothing. A reading of 0 (the
+        ultrasonic "too near to measure") has no ray.
+    """
+    reach = np.where(np.isfinite(ranges_m), ranges_m, max_ranges_m)
+    valid = reach > 0.0
+    bearing = pose[2] + angles_rad[valid]
+    directions = np.column_stack((np.cos(bearing), np.sin(bearing)))
+    origins = pose[:2] + rim_radius_m * directions
+    return origins, directions, reach[valid]
 
 
 def usable(ranges: np.ndarray) -> np.ndarray:

@@ -89,8 +89,8 @@ def cluster_points(points: np.ndarray, link_m: float) -> list[np.ndarray]:
         The index arrays of the clusters, in the order of their first point.
     """
     points = np.asarray(points, dtype=float).reshape(-1, 2)
-    if len(points) == 0:
-        return []
+    if len(points) <= 1:
+        return [np.zeros(1, dtype=np.intp)] if len(points) else []
     gaps = np.hypot(*(points[:, None, :] - points[None, :, :]).transpose(2, 0, 1))
     # The transitive closure of the link relation by repeated squaring (a few small matrix
     # products): at a few dozen points a period this is several times cheaper than
@@ -125,18 +125,26 @@ class _Filter:
             return
         F = np.eye(4)
         F[0, 2] = F[1, 3] = dt
-        G = np.array([[0.5 * dt * dt, 0.0], [0.0, 0.5 * dt * dt], [dt, 0.0], [0.0, dt]])
+        # G G^T of the acceleration noise's G = [[h, 0], [0, h], [dt, 0], [0, dt]] (h = dt^2 / 2):
+        # each entry is one product, so written out it is the same numbers as the matrix product.
+        h = 0.5 * dt * dt
+        hh, hd, dd = h * h, h * dt, dt * dt
+        noise = np.array(
+            [[hh, 0.0, hd, 0.0], [0.0, hh, 0.0, hd], [hd, 0.0, dd, 0.0], [0.0, hd, 0.0, dd]]
+        )
         self.x = F @ self.x
-        self.P = F @ self.P @ F.T + accel**2 * (G @ G.T)
+        self.P = F @ self.P @ F.T + accel**2 * noise
         self.time_s = time_s
 
     def correct(self, centre: np.ndarray, radius: float, time_s: float, p) -> None:
-        H = np.zeros((2, 4))
-        H[0, 0] = H[1, 1] = 1.0
-        S = H @ self.P @ H.T + np.eye(2) * p.measurement_m**2
-        K = self.P @ H.T @ np.linalg.inv(S)
-        self.x = self.x + K @ (centre - H @ self.x)
-        self.P = (np.eye(4) - K @ H) @ self.P
+        # The measurement is the position (H = [I 0]): H P H^T, P H^T and H x are slices of
+        # P and x, K H is K beside zeros (the same numbers as the products with H).
+        S = self.P[:2, :2] + np.eye(2) * p.measurement_m**2
+        K = self.P[:, :2] @ np.linalg.inv(S)
+        self.x = self.x + K @ (centre - self.x[:2])
+        gain = np.eye(4)
+        gain[:, :2] -= K
+        self.P = gain @ self.P
         self.radius = max(radius, (1.0 - p.extent_gain) * self.radius + p.extent_gain * radius)
         self.hits += 1
         self.last_seen_s = time_s
@@ -200,10 +208,10 @@ class ObstacleTracker:
         for f in self._filters:
             f.predict(time_s, p.accel_mps2)
         clusters = cluster_points(points, p.cluster_m)
-        centres = np.array([points[c].mean(axis=0) for c in clusters]).reshape(-1, 2)
-        radii = np.array(
-            [float(np.hypot(*(points[c] - points[c].mean(axis=0)).T).max()) for c in clusters]
-        )
+        members = [points[c] for c in clusters]
+        centres = np.array([m.mean(axis=0) for m in members]).reshape(-1, 2)
+        spread = zip(members, centres, strict=True)
+        radii = np.array([float(np.hypot(*(m - centre).T).max()) for m, centre in spread])
         assigned_clusters: set[int] = set()
         self._seen_ids = set()
         if self._filters and len(clusters):
@@ -211,7 +219,10 @@ class ObstacleTracker:
             cost = np.hypot(*(predicted[:, None, :] - centres[None, :, :]).transpose(2, 0, 1))
             gate = p.gate_m + np.array([f.radius for f in self._filters])[:, None]
             big = 1e6
-            rows, cols = linear_sum_assignment(np.where(cost <= gate, cost, big))
+            if cost.shape == (1, 1):  # one track, one cluster: the only assignment
+                rows, cols = (0,), (0,)
+            else:
+                rows, cols = linear_sum_assignment(np.where(cost <= gate, cost, big))
             for r, c in zip(rows, cols, strict=True):
                 if cost[r, c] <= gate[r, 0]:
                     self._filters[r].correct(centres[c], radii[c], time_s, p)
@@ -290,6 +301,8 @@ class RayHistory:
 
     def clear(self) -> None:
         """No rays."""
+        # Rows of rays in no particular order (the test is any ray's): a new period's rays
+        # take the rows of expired ones (time -inf: unused), so the arrays stop growing.
         self._times = np.zeros(0)
         self._origins = np.zeros((0, 2))
         self._directions = np.zeros((0, 2))
@@ -297,17 +310,28 @@ class RayHistory:
 
     def add(self, origins: np.ndarray, directions: np.ndarray, reach_m: np.ndarray, time_s: float):
         """Keeps this period's rays: origins (K, 2), unit directions (K, 2), reach (K,) m."""
-        keep = self._times >= time_s - self.window_s
-        self._times = np.concatenate((self._times[keep], np.full(len(reach_m), float(time_s))))
-        self._origins = np.vstack((self._origins[keep], origins))
-        self._directions = np.vstack((self._directions[keep], directions))
-        self._reach = np.concatenate((self._reach[keep], reach_m))
+        k = len(reach_m)
+        free = np.flatnonzero(self._times < time_s - self.window_s)
+        if len(free) < k:
+            more = k - len(free)
+            self._times = np.concatenate((self._times, np.full(more, -np.inf)))
+            self._origins = np.vstack((self._origins, np.zeros((more, 2))))
+            self._directions = np.vstack((self._directions, np.zeros((more, 2))))
+            self._reach = np.concatenate((self._reach, np.zeros(more)))
+            free = np.concatenate((free, np.arange(len(self._times) - more, len(self._times))))
+        rows = free[:k]
+        self._times[rows] = float(time_s)
+        self._origins[rows] = origins
+        self._directions[rows] = directions
+        self._reach[rows] = reach_m
 
     def intrusions(self, points: np.ndarray, time_s: float) -> np.ndarray:
         """Which of the points (N, 2) lie where a kept ray saw through (bool, N)."""
         points = np.asarray(points, dtype=float).reshape(-1, 2)
+        if len(points) == 0:
+            return np.zeros(0, dtype=bool)
         old = (self._times <= time_s - self.min_age_s) & (self._times >= time_s - self.window_s)
-        if len(points) == 0 or not old.any():
+        if not old.any():
             return np.zeros(len(points), dtype=bool)
         o, d, reach = self._origins[old], self._directions[old], self._reach[old]
         rel = points[None, :, :] - o[:, None, :]
