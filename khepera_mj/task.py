@@ -324,10 +324,11 @@ class NavigationTask(composer.Task):
             ir, us = ranges[:8], ranges[8:]
             ir_max, us_max = self._robot.ir_max_range_m, self._robot.us_max_range_m
             ir_hit, us_hit = np.isfinite(ir), np.isfinite(us)
+            # np.minimum(np.maximum(...)): np.clip's numbers, at a fraction of its cost.
             self._observed = (
-                np.clip(np.where(ir_hit, ir, ir_max), 0.0, ir_max),
+                np.minimum(np.maximum(np.where(ir_hit, ir, ir_max), 0.0), ir_max),
                 ir_hit,
-                np.clip(np.where(us_hit, us, us_max), 0.0, us_max),
+                np.minimum(np.maximum(np.where(us_hit, us, us_max), 0.0), us_max),
                 us_hit,
             )
         return self._observed

@@ -127,6 +127,7 @@ class WorldMap:
     _circles: NDArray[np.float64] = field(init=False, repr=False, compare=False)
     _circle_ids: NDArray[np.intp] = field(init=False, repr=False, compare=False)
     _cells: _CellIndex | None = field(init=False, repr=False, compare=False, default=None)
+    _rays: _RayArrays | None = field(init=False, repr=False, compare=False, default=None)
 
     def __post_init__(self) -> None:
         for attr in ("width_m", "height_m"):
@@ -205,39 +206,33 @@ class WorldMap:
         """
         o = np.asarray(origins_xy, dtype=np.float64).reshape(-1, 2)
         d = np.asarray(directions_xy, dtype=np.float64).reshape(-1, 2)
+        arrays = self._rays
+        if arrays is None:
+            arrays = _RayArrays(self)
+            object.__setattr__(self, "_rays", arrays)
+        # Each array operation below is the one the textbook formulas spell, on all rays and
+        # all obstacles (and, for the slabs, all four box sides) at once.
         with np.errstate(divide="ignore", invalid="ignore"):
             inv = 1.0 / d
-            # The arena walls: the exit of the ray from [0, W] x [0, H].
-            tx = np.where(
-                d[:, 0] > 0,
-                (self.width_m - o[:, 0]) * inv[:, 0],
-                np.where(d[:, 0] < 0, -o[:, 0] * inv[:, 0], np.inf),
-            )
-            ty = np.where(
-                d[:, 1] > 0,
-                (self.height_m - o[:, 1]) * inv[:, 1],
-                np.where(d[:, 1] < 0, -o[:, 1] * inv[:, 1], np.inf),
-            )
-            best = np.maximum(np.minimum(tx, ty), 0.0)
-            if len(self._boxes):  # slab method
-                b = self._boxes
-                t1 = (b[None, :, 0] - o[:, None, 0]) * inv[:, None, 0]
-                t2 = (b[None, :, 2] - o[:, None, 0]) * inv[:, None, 0]
-                t3 = (b[None, :, 1] - o[:, None, 1]) * inv[:, None, 1]
-                t4 = (b[None, :, 3] - o[:, None, 1]) * inv[:, None, 1]
+            # The arena walls: the exit of the ray from [0, W] x [0, H], per axis.
+            exits = np.where(d > 0, (arrays.size - o) * inv, np.where(d < 0, -o * inv, np.inf))
+            best = np.maximum(np.minimum(exits[:, 0], exits[:, 1]), 0.0)
+            if arrays.sides is not None:  # slab method
+                # t of (x0, x1, y0, y1) per ray and box
+                t = (arrays.sides[None, :, :] - o[:, None, _XXYY]) * inv[:, None, _XXYY]
                 if not d.all():  # 0 * inf where a ray runs along a box side: inside the slab
-                    t1, t2 = np.nan_to_num(t1, nan=-np.inf), np.nan_to_num(t2, nan=np.inf)
-                    t3, t4 = np.nan_to_num(t3, nan=-np.inf), np.nan_to_num(t4, nan=np.inf)
-                near = np.maximum(np.minimum(t1, t2), np.minimum(t3, t4))
-                far = np.minimum(np.maximum(t1, t2), np.maximum(t3, t4))
-                hit = far >= np.maximum(near, 0.0)
-                t = np.where(hit, np.maximum(near, 0.0), np.inf)
+                    t = np.where(np.isnan(t), _SLAB_NAN, t)
+                near = np.maximum(
+                    np.minimum(t[..., 0], t[..., 1]), np.minimum(t[..., 2], t[..., 3])
+                )
+                far = np.minimum(np.maximum(t[..., 0], t[..., 1]), np.maximum(t[..., 2], t[..., 3]))
+                ahead = np.maximum(near, 0.0)
+                t = np.where(far >= ahead, ahead, np.inf)
                 best = np.minimum(best, t.min(axis=1))
-            if len(self._circles):
-                c = self._circles
-                rel = o[:, None, :] - c[None, :, :2]
+            if arrays.centres is not None:
+                rel = o[:, None, :] - arrays.centres
                 bq = (rel * d[:, None, :]).sum(axis=2)
-                cq = (rel**2).sum(axis=2) - c[None, :, 2] ** 2
+                cq = (rel**2).sum(axis=2) - arrays.radii_sq
                 disc = bq**2 - cq
                 root = np.sqrt(np.maximum(disc, 0.0))
                 t_in = -bq - root
@@ -405,6 +400,23 @@ class WorldMap:
 
 #: Up to this many points, WorldMap.clearance measures each against its cell's candidates.
 _FEW_POINTS = 8
+
+
+#: Which coordinate of a ray's origin and inverse direction each box side (x0, x1, y0, y1) uses.
+_XXYY = np.array([0, 0, 1, 1])
+#: A slab's t that is 0 * inf (a ray along a side): entering at -inf, leaving at +inf.
+_SLAB_NAN = np.array([-np.inf, np.inf, -np.inf, np.inf])
+
+
+class _RayArrays:
+    """The map's arrays in the shapes :meth:`WorldMap.raycast` broadcasts, made on first use."""
+
+    def __init__(self, world: WorldMap) -> None:
+        self.size = np.array([world.width_m, world.height_m])
+        b, c = world._boxes, world._circles
+        self.sides = b[:, [0, 2, 1, 3]].copy() if len(b) else None
+        self.centres = c[None, :, :2].copy() if len(c) else None
+        self.radii_sq = c[None, :, 2] ** 2 if len(c) else None
 
 
 class _CellIndex:

@@ -108,8 +108,11 @@ class ObstacleMemory:
         ``time_s`` from the robot at ``xy``; a new point within ``MERGE_M`` of a remembered one
         refreshes it instead."""
         keep = time_s - self._seen_s <= self.params.memory_s
-        memory, seen, ray = self._points[keep], self._seen_s[keep], self._ray[keep]
-        proved = self._proved[keep]
+        if keep.all():  # nothing forgotten (the arrays are never changed in place)
+            memory, seen, ray, proved = self._points, self._seen_s, self._ray, self._proved
+        else:
+            memory, seen, ray = self._points[keep], self._seen_s[keep], self._ray[keep]
+            proved = self._proved[keep]
         points = np.asarray(points, dtype=float).reshape(-1, 2)
         if len(points):
             if len(memory):
@@ -142,7 +145,8 @@ class ObstacleMemory:
             ranges_m: This period's readings.
             forget: ``None`` to drop every point seen through; or a function called with the
                 points seen through (K, 2) and whether each is proved gone (K,) (see
-                ``PerceptionParams.proof_ray_m``), that says which to drop.
+                ``PerceptionParams.proof_ray_m``), that says which to drop (not called when
+                no point is seen through).
             rays: :func:`sensor_rays` of ``pose`` and ``ranges_m`` when the caller has them.
         """
         if len(self._points) == 0:
@@ -158,9 +162,14 @@ class ObstacleMemory:
         origin, direction, reach = rays
         rel = self._points[None, :, :] - origin[:, None, :]
         along = (rel * direction[:, None, :]).sum(axis=2)
-        across = np.abs(rel[..., 0] * direction[:, None, 1] - rel[..., 1] * direction[:, None, 0])
+        signed = rel[..., 0] * direction[:, None, 1] - rel[..., 1] * direction[:, None, 0]
+        across = np.abs(signed)
         short = (along > 0.0) & (along < reach[:, None] - 0.03)
         seen_through = (across < 0.015) & short
+        if not seen_through.any():  # nothing seen through: nothing proved gone either
+            if forget is not None:
+                self._proved = np.zeros_like(self._proved)
+            return
         keep = ~seen_through.any(axis=0)
         carved = self._points[~keep]
         if forget is not None:
@@ -171,16 +180,15 @@ class ObstacleMemory:
             # one side and proves nothing about them. A lost or noisy reading may reach too far
             # once: it takes ``proof_periods`` periods in a row.
             p = self.params
-            rays, columns = np.nonzero(seen_through[:, ~keep])
-            cosine = (direction[rays] * self._ray[~keep][columns]).sum(axis=1)
+            ray_ids, columns = np.nonzero(seen_through[:, ~keep])
+            cosine = (direction[ray_ids] * self._ray[~keep][columns]).sum(axis=1)
             aligned = (cosine >= math.cos(p.proof_ray_rad)) & (
-                across[:, ~keep][rays, columns] < p.proof_ray_m
+                across[:, ~keep][ray_ids, columns] < p.proof_ray_m
             )
             crossed = np.zeros(len(carved), dtype=bool)
             crossed[columns[aligned]] = True
-            signed = rel[..., 0] * direction[:, None, 1] - rel[..., 1] * direction[:, None, 0]
             near = pairwise(carved, self._points) <= p.proof_surface_m
-            for ray, k in zip(rays, columns, strict=True):
+            for ray, k in zip(ray_ids, columns, strict=True):
                 if not crossed[k]:
                     side = signed[ray, near[k] & short[ray]]
                     crossed[k] = (side > p.proof_ray_m).any() and (side < -p.proof_ray_m).any()
