@@ -92,17 +92,31 @@ def predicted_positions(
     pose: np.ndarray, v_mps: float, w_radps: float, times_s: np.ndarray
 ) -> np.ndarray:
     """Positions (K, 2) on the arc driven at constant (v, w) from ``pose`` (eq. 1, exact)."""
-    x, y, a = pose
-    half = 0.5 * w_radps * times_s
-    # np.sinc(half / pi), spelled out (the same operations, without its wrapper's cost).
-    arg = np.pi * (half / np.pi)
-    arg = np.where(arg, arg, _EPS)
-    chord = v_mps * times_s * (np.sin(arg) / arg)
-    heading = a + half
-    out = np.empty((len(heading), 2))
-    out[:, 0] = x + chord * np.cos(heading)
-    out[:, 1] = y + chord * np.sin(heading)
-    return out
+    return _Arcs(pose, w_radps, times_s).positions(v_mps)
+
+
+class _Arcs:
+    """The arcs driven from ``pose`` at turn rate ``w_radps`` and any linear speed, sampled at
+    ``times_s``: what does not depend on the speed (the heading's sine and cosine, the chord's
+    sinc factor) is worked out once for the speeds the shield tries."""
+
+    def __init__(self, pose: np.ndarray, w_radps: float, times_s: np.ndarray) -> None:
+        x, y, a = pose
+        half = 0.5 * w_radps * times_s
+        # np.sinc(half / pi), spelled out (the same operations, without its wrapper's cost).
+        arg = np.pi * (half / np.pi)
+        arg = np.where(arg, arg, _EPS)
+        heading = a + half
+        self._x, self._y, self._times = x, y, times_s
+        self._sinc, self._cos, self._sin = np.sin(arg) / arg, np.cos(heading), np.sin(heading)
+
+    def positions(self, v_mps: float) -> np.ndarray:
+        """Positions (K, 2) on the arc driven at ``v_mps``."""
+        chord = v_mps * self._times * self._sinc
+        out = np.empty((len(chord), 2))
+        out[:, 0] = self._x + chord * self._cos
+        out[:, 1] = self._y + chord * self._sin
+        return out
 
 
 _EPS = float(np.finfo(float).eps)
@@ -180,15 +194,17 @@ def shield(
     times_m = _linspace(0.0, params.moving_horizon_s, 4 * params.samples)
 
     def clearance_for(v_try: float) -> tuple[float, float]:
-        times = _linspace(params.horizon_s / params.samples, params.horizon_s, params.samples)
-        static = _clearance(predicted_positions(pose, v_try, w, times), points, known_map).min()
+        static = _clearance(arcs.positions(v_try), points, known_map).min()
         if not moving:
             return static, np.inf
-        robot = predicted_positions(pose, v_try, w, times_m)
+        robot = arcs_m.positions(v_try)
         return static, min(_gap(robot, times_m, *m) for m in movers)
 
     if v == 0.0 and not moving:
         return wheels, 1.0
+    times = _linspace(params.horizon_s / params.samples, params.horizon_s, params.samples)
+    arcs = _Arcs(pose, w, times)
+    arcs_m = _Arcs(pose, w, times_m) if moving else None
     here = _clearance(pose[None, :2], points, known_map)[0]
     for scale in params.scales:
         static, dynamic = clearance_for(scale * v)

@@ -246,7 +246,7 @@ class Perception:
         x, y, a = pose
         bearing = a + self._angles[finite]
         reach = self.layout.rim_radius_m + ranges[finite]
-        return np.column_stack((x + reach * np.cos(bearing), y + reach * np.sin(bearing)))
+        return _columns((x + reach * np.cos(bearing), y + reach * np.sin(bearing)))
 
     def unexpected_mask(self, pose: Sequence[float], ranges_m: np.ndarray) -> np.ndarray:
         """Which readings the known map does not explain (bool per sensor).
@@ -262,7 +262,7 @@ class Perception:
             return ok
         x, y, a = pose
         axis = a + self._angles[ok]
-        origins = np.column_stack((np.cos(axis), np.sin(axis))) * self.layout.rim_radius_m
+        origins = _columns((np.cos(axis), np.sin(axis))) * self.layout.rim_radius_m
         origins += (x, y)
         fans = self._fans[ok]
         if fans.any():
@@ -271,7 +271,7 @@ class Perception:
             expected = self.known_map.raycast(np.repeat(origins, 3, axis=0), directions)
             expected = expected.reshape(-1, 3).min(axis=1)
         else:  # single-ray sensors: the cone is its axis
-            directions = np.column_stack((np.cos(axis), np.sin(axis)))
+            directions = _columns((np.cos(axis), np.sin(axis)))
             expected = self.known_map.raycast(origins, directions)
         mask = np.zeros(len(ranges), dtype=bool)
         mask[ok] = ranges[ok] < expected - self.params.known_tolerance_m
@@ -292,12 +292,12 @@ class Perception:
             return np.zeros((0, 2))
         x, y, a = pose
         axis = a + self._angles[unexpected]
-        origins = np.column_stack((np.cos(axis), np.sin(axis))) * self.layout.rim_radius_m
+        origins = _columns((np.cos(axis), np.sin(axis))) * self.layout.rim_radius_m
         fan = axis[:, None] + self._fans[unexpected][:, None] * np.array([0.0, 1.0, -1.0])
         reach = np.asarray(ranges_m, dtype=float)[unexpected][:, None]
         px = x + origins[:, :1] + reach * np.cos(fan)
         py = y + origins[:, 1:] + reach * np.sin(fan)
-        return np.column_stack((px.ravel(), py.ravel()))
+        return _columns((px.ravel(), py.ravel()))
 
     def _track(
         self, rays: tuple[np.ndarray, np.ndarray, np.ndarray], seen: np.ndarray, time_s: float
@@ -388,9 +388,18 @@ def sensor_rays(
     reach = np.where(np.isfinite(ranges_m), ranges_m, max_ranges_m)
     valid = reach > 0.0
     bearing = pose[2] + angles_rad[valid]
-    directions = np.column_stack((np.cos(bearing), np.sin(bearing)))
+    directions = _columns((np.cos(bearing), np.sin(bearing)))
     origins = pose[:2] + rim_radius_m * directions
     return origins, directions, reach[valid]
+
+
+def _columns(pair: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+    """``np.column_stack`` of two 1-D arrays of one length (the same array, cheaper)."""
+    a, b = pair
+    out = np.empty((len(a), 2))
+    out[:, 0] = a
+    out[:, 1] = b
+    return out
 
 
 def usable(ranges: np.ndarray) -> np.ndarray:
