@@ -546,8 +546,9 @@ class KheperaIV(composer.Robot):
     def get_pose(self, physics) -> np.ndarray:
         """Returns (x m, y m, heading rad) of the base frame in the world; heading in (-pi, pi]."""
         data, body = physics.data.ptr, self._handles(physics).root_body_id
-        xpos, xmat = data.xpos[body], data.xmat[body]
-        return np.array([xpos[0], xpos[1], math.atan2(xmat[3], xmat[0])])
+        x, y, _ = data.xpos[body].tolist()
+        m0, _, _, m3 = data.xmat[body, :4].tolist()
+        return np.array([x, y, math.atan2(m3, m0)])
 
     def get_velocity(self, physics) -> tuple[float, float]:
         """Returns (forward speed m/s along the heading, yaw rate rad/s), world frame."""

@@ -55,11 +55,13 @@ class MotionEstimate:
         self, time_s: float, points: np.ndarray, xy: np.ndarray
     ) -> tuple[np.ndarray | None, np.ndarray | None]:
         """Adds this period's unexpected hits; returns (cluster points, velocity) if moving."""
-        near = _near(points, xy, self.range_m)
+        distance = np.hypot(*(points - xy).T) if len(points) else np.zeros(0)
+        within = distance <= self.range_m
+        near = points[within]
         if len(near) == 0:
             self._times, self._centres = [], []
             return None, None
-        nearest = near[int(np.argmin(np.hypot(*(near - xy).T)))]
+        nearest = near[int(np.argmin(distance[within]))]
         cluster = near[np.hypot(*(near - nearest).T) <= self.cluster_m]
         centre = cluster.mean(axis=0)
         if self._centres and np.hypot(*(centre - self._centres[-1])) > self.jump_m:
@@ -425,9 +427,3 @@ class YieldDecision:
 def pairwise(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Distances (N, M) between points a (N, 2) and b (M, 2)."""
     return np.hypot(a[:, None, 0] - b[None, :, 0], a[:, None, 1] - b[None, :, 1])
-
-
-def _near(points: np.ndarray, xy: np.ndarray, radius: float) -> np.ndarray:
-    if len(points) == 0:
-        return points
-    return points[np.hypot(*(points - xy).T) <= radius]
