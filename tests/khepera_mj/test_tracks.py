@@ -155,3 +155,32 @@ def test_ray_history_finds_points_in_space_seen_free():
     assert rays.intrusions(points, 0.05).tolist() == [False] * 4  # the ray is too recent
     assert rays.intrusions(points, 0.3).tolist() == [True, False, False, False]
     assert rays.intrusions(points, 0.7).tolist() == [False] * 4  # forgotten
+
+
+def test_ray_history_over_many_periods_matches_testing_every_kept_ray():
+    """The rows of expired rays are reused: the answer is still that of every ray of the
+    last window_s at least min_age_s old, tested one by one (random rays and points)."""
+    from khepera_mj.navigation.tracks import RayHistory
+
+    rng = np.random.default_rng(7)
+    history = RayHistory(window_s=0.3, min_age_s=0.1, across_m=0.05, short_m=0.03)
+    kept: list[tuple[float, np.ndarray, np.ndarray, float]] = []
+    for period in range(120):
+        time_s = 0.02 * period
+        points = rng.uniform(-1.0, 1.0, (int(rng.integers(0, 6)), 2))
+        expected = np.zeros(len(points), dtype=bool)
+        for t, origin, direction, reach in kept:
+            if not (time_s - 0.3 <= t <= time_s - 0.1):
+                continue
+            rel = points - origin
+            along = (rel * direction).sum(axis=1)
+            across = np.abs(rel[:, 0] * direction[1] - rel[:, 1] * direction[0])
+            expected |= (across < 0.05) & (along > 0.0) & (along < reach - 0.03)
+        assert history.intrusions(points, time_s).tolist() == expected.tolist()
+        k = int(rng.integers(0, 14))  # a varying number of rays a period
+        angles = rng.uniform(-np.pi, np.pi, k)
+        origins = rng.uniform(-0.5, 0.5, (k, 2))
+        directions = np.column_stack((np.cos(angles), np.sin(angles)))
+        reach = rng.uniform(0.1, 1.5, k)
+        history.add(origins, directions, reach, time_s)
+        kept += [(time_s, origins[i], directions[i], reach[i]) for i in range(k)]
