@@ -123,3 +123,25 @@ def test_an_observable_of_several_substeps_reads_each_of_them(small_path):
     history = got.observation["sensordata_history"]
     assert history.shape[0] == 4 and not np.array_equal(history[0], history[-1])
     np.testing.assert_array_equal(history, want.observation["sensordata_history"])
+
+
+@pytest.mark.parametrize("schedule", [{"buffer_size": 3}, {"update_interval": 2}])
+def test_observables_sampled_mid_step_match_composers(schedule, small_path):
+    """The updater is skipped on the substeps before the first one an observable samples:
+    a buffer of the last 3 substeps, or a sample every other substep, reads as composer's."""
+    path = small_path.with_name("tiny.toml")
+    envs = [
+        load(path, seed=3),
+        composer.Environment(
+            NavigationTask(load_scenario(path)), random_state=3, strip_singleton_obs_buffer_dim=True
+        ),
+    ]
+    for env in envs:
+        encoder = env.task.robot.observables.wheel_angles
+        encoder.enabled = True
+        for name, value in schedule.items():
+            setattr(encoder, name, value)
+    fast, plain = (_run(env, steps=12) for env in envs)
+    for got, want in zip(fast, plain, strict=True):
+        for a, b in zip(got, want, strict=True):
+            np.testing.assert_array_equal(a, b)
