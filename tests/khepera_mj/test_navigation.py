@@ -14,7 +14,7 @@ from khepera_mj.evaluation import evaluate, load
 from khepera_mj.geometry import KHEPERA_IV
 from khepera_mj.navigation import Mode, NavigatorParams, YieldParams, mode_family
 from khepera_mj.scenario import AVOIDERS, TRACKERS, builtin_names
-from tests.khepera_mj._episodes import Episode, run_episode
+from tests.khepera_mj._episodes import JITTER, Episode, run_episode
 
 pytestmark = pytest.mark.sim
 
@@ -100,16 +100,19 @@ def test_builtin_scenarios_reach_the_goal_without_contact(name, tracker, avoider
 
 
 def test_a_robot_stuck_at_a_moved_obstacle_replans_and_reaches_the_goal():
-    # Seed 4 moves paper-s3's unexpected obstacles along the route: the avoidance of the
-    # bottle leaves the robot 12 mm from the upper wall, where it stays from 24 s on (the
-    # shield stops every forward move the tracker asks for, towards a reference that has run
-    # on round the wall's end). Measured on the unsmoothed route (`planner.smooth = false`):
-    # on the default smoothed one this seed reaches the goal without a replan.
-    jitter = {"disturbances.obstacle_jitter": 0.15, "planner.smooth": False}
-    stuck = evaluate("paper-s3", seed=4, overrides={**jitter, "navigator.replan": False})
+    # Seed 3 moves paper-s3's unexpected obstacles along the route: without replanning the
+    # fuzzy pair does not reach the goal in the episode's time; with it (the golden run, shared
+    # with test_golden_metrics) it plans round them and does, without contact.
+    moved = Episode("paper-s3", "fuzzy", "fuzzy", seed=3, overrides=JITTER)
+    stuck = evaluate(
+        "paper-s3",
+        tracker="fuzzy",
+        avoider="fuzzy",
+        seed=3,
+        overrides={**dict(JITTER), "navigator.replan": False},
+    )
     assert not stuck.metrics["reached_goal"] and stuck.metrics["replans"] == 0
-    result = evaluate("paper-s3", seed=4, overrides=jitter)
-    m = result.metrics
+    m = run_episode(moved).metrics
     assert m["reached_goal"] and m["collisions"] == 0 and m["replans"] >= 1, m
 
 
