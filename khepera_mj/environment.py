@@ -20,6 +20,12 @@ substeps of a control step, all exact:
   moving obstacles do).
 * The observation updater is called only from the first substep an enabled observable samples
   (before it, its call would only count the substep; the count is added at once).
+* When every enabled observable has composer's default schedule (update interval 1, no
+  delay) and a buffer of one item, the updater (:class:`LatestValueUpdater`) samples each
+  one once, after the last substep, straight into the array ``get_observation`` returns:
+  the numbers, shapes and dtypes of composer's buffers, without their per-step schedule,
+  deques and copies (about a tenth of a control step's cost here). Any other observable
+  setting takes composer's own updater path for the whole episode.
 
 An RK4 model or ``legacy_step=False`` takes composer's own step. A physics error is raised at
 the end of the control step in which MuJoCo reported it (composer raises it after the substep).
@@ -37,12 +43,82 @@ from collections.abc import Callable
 
 import dm_env
 import mujoco
+import numpy as np
 from absl import logging
 from dm_control import composer
 from dm_control.composer.observation import updater as observation_updater
 from dm_control.rl import control
 
 _SENSOR_OFF = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
+
+
+class LatestValueUpdater(observation_updater.Updater):
+    """composer's ``observation.Updater``, with a fast path for one-item default schedules.
+
+    After each :meth:`reset` it checks the enabled observables: when the observables form one
+    dict and every enabled one samples every substep without delay (update interval 1,
+    delay 0: composer's defaults, no variations) into a buffer of one item, with more than
+    one substep per control step, composer's schedule samples each observable once, after the
+    control step's last substep, and ``get_observation`` returns that sample (in an array of
+    shape ``(1, *shape)`` and the buffer's dtype, or the sample's own array with
+    ``strip_singleton_obs_buffer_dim``). This updater does exactly that and nothing else;
+    otherwise every call is composer's.
+    """
+
+    def reset(self, physics, random_state):
+        super().reset(physics, random_state)
+        n = self._physics_steps_per_control_step
+        enabled = [] if self._is_nested else list(self._enabled_structure.items())
+        self._fast = (
+            not self._is_nested
+            and n > 1
+            and all(
+                e.update_interval == observation_updater.DEFAULT_UPDATE_INTERVAL
+                and e.delay == observation_updater.DEFAULT_DELAY
+                and e.buffer_size == 1
+                for _, e in enabled
+            )
+        )
+        self._fast_items = [
+            (name, e, e.observable.aggregator, e.buffer.shape, e.buffer.dtype)
+            for name, e in enabled
+        ]
+        self._strip = self._strip_singleton_buffer_dim
+        self._due = None  # the step counter's value at which the observables sample
+        # The samples of the last control step (None until one: the buffers hold reset's).
+        self._latest = None
+
+    def prepare_for_next_control_step(self):
+        if not self._fast:
+            return super().prepare_for_next_control_step()
+        self._due = self._step_counter + self._physics_steps_per_control_step
+        return None
+
+    def update(self):
+        if not self._fast:
+            return super().update()
+        self._step_counter += 1
+        if self._step_counter != self._due:
+            return None
+        self._due = None
+        # What each buffer would keep: a copy of the sample, read out by get_observation.
+        self._latest = [np.array(e.observation_callable()) for _, e, *_ in self._fast_items]
+        return None
+
+    def get_observation(self):
+        if not self._fast or self._latest is None:
+            return super().get_observation()
+        out = type(self._enabled_structure)()
+        for (name, _, aggregator, shape, dtype), value in zip(
+            self._fast_items, self._latest, strict=True
+        ):
+            if self._strip:
+                read = value.copy()
+            else:
+                read = np.empty(shape, dtype=dtype)
+                read[0] = value
+            out[name] = read if aggregator is None else aggregator(read)
+        return out
 
 
 def _is_trivial(hook: Callable) -> bool:
@@ -95,6 +171,15 @@ class NavigationEnvironment(composer.Environment):
         }
         self._plan: SubstepPlan | None = None
         super().__init__(task, *args, **kwargs)
+
+    def _make_observation_updater(self):
+        pad = self._delayed_observation_padding == composer.ObservationPadding.INITIAL_VALUE
+        return LatestValueUpdater(
+            self._task.observables,
+            self._task.physics_steps_per_control_step,
+            self._strip_singleton_obs_buffer_dim,
+            pad,
+        )
 
     def add_extra_hook(self, hook_name, hook_callable):
         super().add_extra_hook(hook_name, hook_callable)
