@@ -550,12 +550,18 @@ class KheperaIV(composer.Robot):
         m0, _, _, m3 = data.xmat[body, :4].tolist()
         return np.array([x, y, math.atan2(m3, m0)])
 
-    def get_velocity(self, physics) -> tuple[float, float]:
-        """Returns (forward speed m/s along the heading, yaw rate rad/s), world frame."""
+    def get_velocity(self, physics, heading_rad: float | None = None) -> tuple[float, float]:
+        """Returns (forward speed m/s along the heading, yaw rate rad/s), world frame.
+
+        Args:
+            physics: The physics.
+            heading_rad: The heading of :meth:`get_pose` in this same state, when the caller
+                has it already (rad); ``None`` reads it.
+        """
         h, sensordata = self._handles(physics), physics.data.ptr.sensordata
         linvel = sensordata[h.linvel_adr : h.linvel_adr + 3]
         angvel = sensordata[h.angvel_adr : h.angvel_adr + 3]
-        heading = self.get_pose(physics)[2]
+        heading = self.get_pose(physics)[2] if heading_rad is None else heading_rad
         forward = linvel[0] * math.cos(heading) + linvel[1] * math.sin(heading)
         return float(forward), float(angvel[2])
 

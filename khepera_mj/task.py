@@ -452,6 +452,12 @@ class NavigationTask(composer.Task):
             return self._odometry.pose.copy()
         return self._robot.get_pose(physics)
 
+    def _estimate_from(self, pose: np.ndarray) -> np.ndarray:
+        """:meth:`_pose_estimate` given the true pose of the same state."""
+        if self.scenario.navigator.localization == "odometry" and self._odometry is not None:
+            return self._odometry.pose.copy()
+        return pose
+
     def before_step(self, physics, action, random_state) -> None:
         left, right = _action_mps(action)
         pose = self._pose_estimate(physics)
@@ -507,13 +513,15 @@ class NavigationTask(composer.Task):
             # Pushed through a wall (a fast mover): nothing after this is navigation.
             self.left_arena_at_s = time_s
         clearance = self._clearance(physics, pose)
-        forward_mps, _ = self._robot.get_velocity(physics)
+        # The pose just read gives the heading and, without odometry, the estimate (the
+        # records copy both).
+        forward_mps, _ = self._robot.get_velocity(physics, heading_rad=pose[2])
         velocity = forward_mps * np.array([math.cos(pose[2]), math.sin(pose[2])])
         self._new_contacts = self._contacts.update(physics, clearance, pose[:2], velocity)
         self.records.append(
             time_s,
             pose,
-            self._pose_estimate(physics),
+            self._estimate_from(pose),
             self._last_reference,
             self._last_error,
             int(self._mode),
