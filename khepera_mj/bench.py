@@ -133,6 +133,21 @@ def selection(study: Study, pairs: Sequence[str]) -> PairSelection:
     return PairSelection(study, tuple(pairs))
 
 
+def rows_ran(rows: list[dict]) -> str:
+    """When and where the rows ran, from their ``finished_utc`` and ``host`` fields (rows
+    written before those fields existed are counted as not recorded)."""
+    stamps = sorted(str(r["finished_utc"]) for r in rows if r.get("finished_utc"))
+    hosts = sorted({str(r["host"]) for r in rows if r.get("host")})
+    missing = len(rows) - len(stamps)
+    parts = []
+    if stamps:
+        span = stamps[0] if stamps[0] == stamps[-1] else f"{stamps[0]} to {stamps[-1]}"
+        parts.append(f"rows finished {span} on {', '.join(hosts)}")
+    if missing:
+        parts.append(f"{missing} rows without a record of when or where they ran")
+    return "; ".join(parts)
+
+
 def _machine() -> str:
     model = ""
     try:
@@ -228,8 +243,13 @@ def cmd_bench(args: argparse.Namespace) -> int:
         if args.readme:
             rel = os.path.relpath(figure, Path(args.readme).resolve().parent) if figure else None
             block = [
-                f"**{study.name}** ({study.description}): {done} of {total} episodes; run started "
-                f"{when} on {_machine()}; {ran}; rows by code {', '.join(codes)}.",
+                f"**{study.name}** ({study.description}): {done} of {total} episodes; "
+                + (
+                    f"run started {when} on {_machine()}; {ran}"
+                    if summary
+                    else f"section written {when} from the rows already there (--no-run)"
+                )
+                + f"; {rows_ran(rows)}; rows by code {', '.join(codes)}.",
                 "",
                 leaderboard_table(board, markdown=True),
             ]

@@ -17,8 +17,9 @@ from typing import Any
 from khepera_mj.runner import episode_code_digest
 from khepera_mj.study import Episode, StudyError
 
-VOLATILE_FIELDS = ("wall_time_s", "total_wall_time_s")
-"""Row fields that measure wall-clock time: they differ between runs; compare rows without them."""
+VOLATILE_FIELDS = ("wall_time_s", "total_wall_time_s", "finished_utc", "host")
+"""Row fields that say how long (wall clock), when and where an episode ran: they differ
+between runs; compare rows without them."""
 
 
 def read_results(path: str | Path) -> list[dict[str, Any]]:

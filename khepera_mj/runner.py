@@ -2,13 +2,15 @@
 
 :func:`run_episode` never raises for a failed episode: the row says what went wrong. Rows are
 deterministic (the same episode gives the same row in any process), except the wall-clock
-fields in :data:`khepera_mj.jsonl.VOLATILE_FIELDS`.
+fields in :data:`khepera_mj.jsonl.VOLATILE_FIELDS` (how long, when and where it ran).
 """
 
 from __future__ import annotations
 
+import datetime
 import functools
 import hashlib
+import platform
 import time
 import warnings
 from pathlib import Path
@@ -124,6 +126,9 @@ def run_episode(episode: Episode) -> dict[str, Any]:
     row["warnings"] = sorted({f"{w.category.__name__}: {w.message}" for w in caught})[:10]
     row.update(metrics)
     row["total_wall_time_s"] = time.perf_counter() - start
+    # When and where it ran (leaderboards state both for the rows they summarise).
+    row["finished_utc"] = datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
+    row["host"] = platform.node() or "unknown host"
     return plain(row)
 
 

@@ -258,6 +258,21 @@ def test_bench_runs_the_chosen_pairs_resumably(tmp_path, monkeypatch):
     json.dumps(board)  # plain data
 
 
+def test_a_leaderboard_says_when_and_where_its_rows_ran():
+    from khepera_mj.bench import rows_ran
+
+    rows = [
+        {"finished_utc": "2026-12-15T11:00:00Z", "host": "b"},
+        {"finished_utc": "2026-12-15T10:00:00Z", "host": "a"},
+        {"key": "an old row"},
+    ]
+    assert rows_ran(rows) == (
+        "rows finished 2026-12-15T10:00:00Z to 2026-12-15T11:00:00Z on a, b; "
+        "1 rows without a record of when or where they ran"
+    )
+    assert rows_ran(rows[:1]) == "rows finished 2026-12-15T11:00:00Z on b"
+
+
 def test_interval_statistics_have_their_textbook_values():
     lo, hi = wilson_interval(0, 10)
     assert lo == 0.0 and hi == pytest.approx(0.2775, abs=1e-4)

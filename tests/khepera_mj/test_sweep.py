@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import json
 import os
+import platform
+import re
 import signal
 import subprocess
 import sys
@@ -285,6 +287,9 @@ def test_interrupted_study_resumes_and_keeps_finished_rows(study_dir, reference,
     # Killed, resumed, one worker or two: the same rows as the uninterrupted run.
     assert compare_rows(reference, rows) == []
     assert len({r["code_sha"] for r in rows}) == 1
+    # Each row says when (UTC, to the second) and on which host it finished.
+    assert all(re.fullmatch(r"\d{4}-\d\d-\d\dT\d\d:\d\d:\d\dZ", r["finished_utc"]) for r in rows)
+    assert {r["host"] for r in rows} == {platform.node() or "unknown host"}
 
     again = run_study(load_study(study), out, workers=2, progress=False)
     assert again.ran == 0 and again.skipped == 12
