@@ -145,3 +145,30 @@ def test_observables_sampled_mid_step_match_composers(schedule, small_path):
     for got, want in zip(fast, plain, strict=True):
         for a, b in zip(got, want, strict=True):
             np.testing.assert_array_equal(a, b)
+
+
+@pytest.mark.parametrize("strip", [True, False])
+def test_one_item_observations_have_composers_keys_shapes_dtypes_and_values(strip, small_path):
+    """The one-sample-per-step updater returns what composer's buffers return, with the
+    singleton buffer dimension stripped or kept, and with an aggregator."""
+    path = small_path.with_name("tiny.toml")
+    envs = []
+    for cls in (NavigationEnvironment, composer.Environment):
+        task = NavigationTask(load_scenario(path))
+        task.task_observables["pose"].aggregator = "max"
+        envs.append(cls(task, random_state=3, strip_singleton_obs_buffer_dim=strip))
+    fast, plain = envs
+    assert fast.observation_spec() == plain.observation_spec()
+    for got, want in zip(_steps(fast), _steps(plain), strict=True):
+        assert list(got) == list(want)
+        for name, value in got.items():
+            assert value.dtype == want[name].dtype and value.shape == want[name].shape, name
+            np.testing.assert_array_equal(value, want[name])
+
+
+def _steps(env, steps: int = 6):
+    timestep = env.reset()
+    out = [timestep.observation]
+    for _ in range(steps):
+        out.append(env.step(np.full(2, 0.05)).observation)
+    return out
