@@ -25,6 +25,7 @@ from khepera_mj.cli import main
 from khepera_mj.errors import UserInputError
 from khepera_mj.scenario import ScenarioError, load_scenario
 from khepera_mj.sweep import StudyError, load_study
+from tests.khepera_mj._processes import terminal_signals
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 
@@ -370,6 +371,7 @@ def _cli(args: list[str], cwd: Path, **env: str) -> subprocess.Popen:
         stderr=subprocess.PIPE,
         text=True,
         start_new_session=True,  # its own process group, which the test signals
+        preexec_fn=terminal_signals,
     )
 
 

@@ -29,6 +29,7 @@ from khepera_mj.sweep import (
     run_episode,
     run_study,
 )
+from tests.khepera_mj._processes import terminal_signals
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 
@@ -235,6 +236,7 @@ def _sweep_process(study: Path, out: Path, workers: int) -> subprocess.Popen:
         stdout=subprocess.DEVNULL,
         stderr=subprocess.PIPE,
         start_new_session=True,
+        preexec_fn=terminal_signals,
     )
 
 
