@@ -64,7 +64,7 @@ class ShieldParams:
             third, two thirds and all of it (passive safety, see :func:`shield`).
         steer_turns_radps: When no fraction of the commanded linear speed keeps clear and
             nothing moves, the turn rate is changed by these amounts (rad/s, to either side,
-            smallest first) and the nearest command that keeps clear is sent; empty: stop.
+            smallest first) and the nearest command that keeps clear is sent; empty: none tried.
         unstick_turn_radps: While avoiding, with the way ahead blocked (nothing of the linear
             speed let through) and hardly any turn asked for, the robot turns in place at this
             rate (rad/s) instead.
