@@ -64,7 +64,7 @@ class ShieldParams:
             third, two thirds and all of it (passive safety, see :func:`shield`).
         steer_turns_radps: When no fraction of the commanded linear speed keeps clear and
             nothing moves, the turn rate is changed by these amounts (rad/s, to either side,
-            smallest first) and the nearest command that keeps clear is sent; empty: stop.
+            smallest first) and the nearest command that keeps clear is sent; empty: none tried.
         unstick_turn_radps: While avoiding, with the way ahead blocked (nothing of the linear
             speed let through) and hardly any turn asked for, the robot turns in place at this
             rate (rad/s) instead.
@@ -119,11 +119,34 @@ def predicted_positions(
     pose: np.ndarray, v_mps: float, w_radps: float, times_s: np.ndarray
 ) -> np.ndarray:
     """Positions (K, 2) on the arc driven at constant (v, w) from ``pose`` (eq. 1, exact)."""
-    x, y, a = pose
-    half = 0.5 * w_radps * times_s
-    chord = v_mps * times_s * np.sinc(half / np.pi)
-    heading = a + half
-    return np.column_stack((x + chord * np.cos(heading), y + chord * np.sin(heading)))
+    return _Arcs(pose, w_radps, times_s).positions(v_mps)
+
+
+class _Arcs:
+    """The arcs driven from ``pose`` at turn rate ``w_radps`` and any linear speed, sampled at
+    ``times_s``: what does not depend on the speed (the heading's sine and cosine, the chord's
+    sinc factor) is worked out once for the speeds the shield tries."""
+
+    def __init__(self, pose: np.ndarray, w_radps: float, times_s: np.ndarray) -> None:
+        x, y, a = pose
+        half = 0.5 * w_radps * times_s
+        # np.sinc(half / pi), spelled out (the same operations, without its wrapper's cost).
+        arg = np.pi * (half / np.pi)
+        arg = np.where(arg, arg, _EPS)
+        heading = a + half
+        self._x, self._y, self._times = x, y, times_s
+        self._sinc, self._cos, self._sin = np.sin(arg) / arg, np.cos(heading), np.sin(heading)
+
+    def positions(self, v_mps: float) -> np.ndarray:
+        """Positions (K, 2) on the arc driven at ``v_mps``."""
+        chord = v_mps * self._times * self._sinc
+        out = np.empty((len(chord), 2))
+        out[:, 0] = self._x + chord * self._cos
+        out[:, 1] = self._y + chord * self._sin
+        return out
+
+
+_EPS = float(np.finfo(float).eps)
 
 
 def time_to_collision(
@@ -206,13 +229,20 @@ def shield(
     moving = bool(movers)
     times_m = _linspace(0.0, params.moving_horizon_s, 4 * params.samples)
 
+    times = _linspace(params.horizon_s / params.samples, params.horizon_s, params.samples)
+    arcs: dict[float, tuple[_Arcs, _Arcs | None]] = {}
+
     def clearance_for(v_try: float, w_try: float = w) -> tuple[float, float]:
-        times = _linspace(params.horizon_s / params.samples, params.horizon_s, params.samples)
-        arc = predicted_positions(pose, v_try, w_try, times)
-        static = _clearance(arc, points, known_map).min()
+        arc = arcs.get(w_try)  # the arcs' speed-free parts, once per turn rate tried
+        if arc is None:
+            arc = arcs[w_try] = (
+                _Arcs(pose, w_try, times),
+                _Arcs(pose, w_try, times_m) if moving else None,
+            )
+        static = _clearance(arc[0].positions(v_try), points, known_map).min()
         if not moving:
             return static, np.inf
-        robot = predicted_positions(pose, v_try, w_try, times_m)
+        robot = arc[1].positions(v_try)
         return static, min(_gap(robot, times_m, *m) for m in movers)
 
     if v == 0.0 and not moving:
@@ -253,7 +283,6 @@ def shield(
                     if keeps_clear(static, sliding):
                         return wheel_speeds_from_unicycle(scale * v, w_try, base), scale
         probe = math.copysign(params.scales[-2] * abs(v), v)
-        times = _linspace(params.horizon_s / params.samples, params.horizon_s, params.samples)
         for sliding in (False, True):
             for turn in _FREE_HEADING_TURNS_RAD:
                 turn *= side

@@ -75,14 +75,14 @@ class MotionEstimate:
             intrusions: Which hits lie where an earlier ray saw through (bool, N); ``None``
                 takes a fast cluster for a moving one without that evidence.
         """
-        points = np.asarray(points, dtype=float).reshape(-1, 2)
-        within = np.hypot(*(points - xy).T) <= self.range_m if len(points) else np.zeros(0, bool)
+        distance = np.hypot(*(points - xy).T) if len(points) else np.zeros(0)
+        within = distance <= self.range_m
         near = points[within]
         if len(near) == 0:
             self._times, self._centres = [], []
             self._intruded_s = []
             return None, None
-        nearest = near[int(np.argmin(np.hypot(*(near - xy).T)))]
+        nearest = near[int(np.argmin(distance[within]))]
         member = np.hypot(*(near - nearest).T) <= self.cluster_m
         cluster = near[member]
         centre = cluster.mean(axis=0)

@@ -108,8 +108,11 @@ class ObstacleMemory:
         ``time_s`` from the robot at ``xy``; a new point within ``MERGE_M`` of a remembered one
         refreshes it instead."""
         keep = time_s - self._seen_s <= self.params.memory_s
-        memory, seen, ray = self._points[keep], self._seen_s[keep], self._ray[keep]
-        proved = self._proved[keep]
+        if keep.all():  # nothing forgotten (the arrays are never changed in place)
+            memory, seen, ray, proved = self._points, self._seen_s, self._ray, self._proved
+        else:
+            memory, seen, ray = self._points[keep], self._seen_s[keep], self._ray[keep]
+            proved = self._proved[keep]
         points = np.asarray(points, dtype=float).reshape(-1, 2)
         if len(points):
             if len(memory):
@@ -130,6 +133,7 @@ class ObstacleMemory:
         pose: np.ndarray,
         ranges_m: np.ndarray,
         forget: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
+        rays: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
     ) -> None:
         """Forgets remembered points that a ray now sees through (the obstacle has moved).
 
@@ -141,22 +145,31 @@ class ObstacleMemory:
             ranges_m: This period's readings.
             forget: ``None`` to drop every point seen through; or a function called with the
                 points seen through (K, 2) and whether each is proved gone (K,) (see
-                ``PerceptionParams.proof_ray_m``), that says which to drop.
+                ``PerceptionParams.proof_ray_m``), that says which to drop (not called when
+                no point is seen through).
+            rays: :func:`sensor_rays` of ``pose`` and ``ranges_m`` when the caller has them.
         """
         if len(self._points) == 0:
             return
-        pose = np.asarray(pose, dtype=float)
-        ranges = np.asarray(ranges_m, dtype=float)
-        reach = np.where(np.isfinite(ranges), ranges, self._max_ranges)
-        valid = reach > 0.0  # an ultrasonic 0 ("too near to measure") carves nothing
-        bearing = pose[2] + self._angles[valid]
-        direction = np.column_stack((np.cos(bearing), np.sin(bearing)))
-        origin = pose[:2] + self.layout.rim_radius_m * direction
+        if rays is None:
+            rays = sensor_rays(
+                np.asarray(pose, dtype=float),
+                np.asarray(ranges_m, dtype=float),
+                self._angles,
+                self._max_ranges,
+                self.layout.rim_radius_m,
+            )
+        origin, direction, reach = rays
         rel = self._points[None, :, :] - origin[:, None, :]
         along = (rel * direction[:, None, :]).sum(axis=2)
-        across = np.abs(rel[..., 0] * direction[:, None, 1] - rel[..., 1] * direction[:, None, 0])
-        short = (along > 0.0) & (along < reach[valid][:, None] - 0.03)
+        signed = rel[..., 0] * direction[:, None, 1] - rel[..., 1] * direction[:, None, 0]
+        across = np.abs(signed)
+        short = (along > 0.0) & (along < reach[:, None] - 0.03)
         seen_through = (across < 0.015) & short
+        if not seen_through.any():  # nothing seen through: nothing proved gone either
+            if forget is not None:
+                self._proved = np.zeros_like(self._proved)
+            return
         keep = ~seen_through.any(axis=0)
         carved = self._points[~keep]
         if forget is not None:
@@ -167,16 +180,15 @@ class ObstacleMemory:
             # one side and proves nothing about them. A lost or noisy reading may reach too far
             # once: it takes ``proof_periods`` periods in a row.
             p = self.params
-            rays, columns = np.nonzero(seen_through[:, ~keep])
-            cosine = (direction[rays] * self._ray[~keep][columns]).sum(axis=1)
+            ray_ids, columns = np.nonzero(seen_through[:, ~keep])
+            cosine = (direction[ray_ids] * self._ray[~keep][columns]).sum(axis=1)
             aligned = (cosine >= math.cos(p.proof_ray_rad)) & (
-                across[:, ~keep][rays, columns] < p.proof_ray_m
+                across[:, ~keep][ray_ids, columns] < p.proof_ray_m
             )
             crossed = np.zeros(len(carved), dtype=bool)
             crossed[columns[aligned]] = True
-            signed = rel[..., 0] * direction[:, None, 1] - rel[..., 1] * direction[:, None, 0]
             near = pairwise(carved, self._points) <= p.proof_surface_m
-            for ray, k in zip(rays, columns, strict=True):
+            for ray, k in zip(ray_ids, columns, strict=True):
                 if not crossed[k]:
                     side = signed[ray, near[k] & short[ray]]
                     crossed[k] = (side > p.proof_ray_m).any() and (side < -p.proof_ray_m).any()
@@ -217,6 +229,7 @@ class Perception:
         self.moving = moving
         self.memory = ObstacleMemory(params, layout)
         self._angles = layout.angles_rad
+        self._max_ranges = layout.max_ranges_m
         self._fans = layout.beam_half_angles_rad
 
     def reset(self) -> None:
@@ -233,7 +246,7 @@ class Perception:
         x, y, a = pose
         bearing = a + self._angles[finite]
         reach = self.layout.rim_radius_m + ranges[finite]
-        return np.column_stack((x + reach * np.cos(bearing), y + reach * np.sin(bearing)))
+        return _columns((x + reach * np.cos(bearing), y + reach * np.sin(bearing)))
 
     def unexpected_mask(self, pose: Sequence[float], ranges_m: np.ndarray) -> np.ndarray:
         """Which readings the known map does not explain (bool per sensor).
@@ -249,7 +262,7 @@ class Perception:
             return ok
         x, y, a = pose
         axis = a + self._angles[ok]
-        origins = np.column_stack((np.cos(axis), np.sin(axis))) * self.layout.rim_radius_m
+        origins = _columns((np.cos(axis), np.sin(axis))) * self.layout.rim_radius_m
         origins += (x, y)
         fans = self._fans[ok]
         if fans.any():
@@ -258,7 +271,7 @@ class Perception:
             expected = self.known_map.raycast(np.repeat(origins, 3, axis=0), directions)
             expected = expected.reshape(-1, 3).min(axis=1)
         else:  # single-ray sensors: the cone is its axis
-            directions = np.column_stack((np.cos(axis), np.sin(axis)))
+            directions = _columns((np.cos(axis), np.sin(axis)))
             expected = self.known_map.raycast(origins, directions)
         mask = np.zeros(len(ranges), dtype=bool)
         mask[ok] = ranges[ok] < expected - self.params.known_tolerance_m
@@ -279,17 +292,16 @@ class Perception:
             return np.zeros((0, 2))
         x, y, a = pose
         axis = a + self._angles[unexpected]
-        origins = np.column_stack((np.cos(axis), np.sin(axis))) * self.layout.rim_radius_m
+        origins = _columns((np.cos(axis), np.sin(axis))) * self.layout.rim_radius_m
         fan = axis[:, None] + self._fans[unexpected][:, None] * np.array([0.0, 1.0, -1.0])
         reach = np.asarray(ranges_m, dtype=float)[unexpected][:, None]
         px = x + origins[:, :1] + reach * np.cos(fan)
         py = y + origins[:, 1:] + reach * np.sin(fan)
-        return np.column_stack((px.ravel(), py.ravel()))
+        return _columns((px.ravel(), py.ravel()))
 
     def _track(
         self,
-        pose: np.ndarray,
-        ranges_m: np.ndarray,
+        rays: tuple[np.ndarray, np.ndarray, np.ndarray],
         seen: np.ndarray,
         time_s: float,
         intrusions: np.ndarray,
@@ -297,12 +309,7 @@ class Perception:
         """Updates the obstacle tracks with this period's unexpected points, each marked when
         it lies where an earlier ray saw through; then keeps this period's rays (axes)."""
         tracks = tuple(self.tracker.update(seen, time_s, intrusions))
-        reach = np.where(np.isfinite(ranges_m), ranges_m, self.layout.max_ranges_m)
-        valid = reach > 0.0
-        bearing = pose[2] + self._angles[valid]
-        directions = np.column_stack((np.cos(bearing), np.sin(bearing)))
-        origins = pose[:2] + self.layout.rim_radius_m * directions
-        self.rays.add(origins, directions, reach[valid], time_s)
+        self.rays.add(*rays, time_s)
         return tracks
 
     def perceive(self, pose: np.ndarray, ranges_m: np.ndarray, time_s: float) -> Percept:
@@ -325,7 +332,13 @@ class Perception:
         moving_points, moving_velocity = moving.update(time_s, seen, xy, intrusions)
         tracing = moving.tracing(time_s)
         sweep = moving.sweep
-        if moving_points is not None or tracing:
+        carving = (moving_points is not None or tracing) and len(self.memory)
+        rays = None
+        if carving or self.tracker is not None:
+            rays = sensor_rays(
+                pose, ranges_m, self._angles, self._max_ranges, self.layout.rim_radius_m
+            )
+        if carving:
             # Something moves: the trail it leaves in the memory is not there any more, and
             # (while yielding is on) that trail is where it sweeps.
 
@@ -337,11 +350,9 @@ class Perception:
                 sweep.add(carved[off_map & crossed], time_s)
                 return sweep.contains(carved)
 
-            self.memory.carve(pose, ranges_m, forget=swept if tracing else None)
+            self.memory.carve(pose, ranges_m, forget=swept if tracing else None, rays=rays)
         sweep.forget(time_s)
-        tracks = (
-            () if self.tracker is None else self._track(pose, ranges_m, seen, time_s, intrusions)
-        )
+        tracks = () if self.tracker is None else self._track(rays, seen, time_s, intrusions)
         self.memory.remember(seen, time_s, xy)
         memory = self.memory.points
         if len(sweep):
@@ -357,6 +368,44 @@ class Perception:
             moving_velocity_mps=moving_velocity,
             tracks=tracks,
         )
+
+
+def sensor_rays(
+    pose: np.ndarray,
+    ranges_m: np.ndarray,
+    angles_rad: np.ndarray,
+    max_ranges_m: np.ndarray,
+    rim_radius_m: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The rays of a period's readings, from the rim along each sensor's axis.
+
+    Args:
+        pose: ``(x_m, y_m, heading_rad)``, world frame.
+        ranges_m: The readings (``inf``: no echo).
+        angles_rad: Each sensor's bearing on the body (see :class:`SensorLayout`)...
+        max_ranges_m: ...its maximum range (m)...
+        rim_radius_m: ...and the radius (m) of the rim the sensors sit on.
+
+    Returns:
+        Origins (K, 2) and unit directions (K, 2), world frame, and how far each ray reached
+        (K,) m: its reading, or the maximum range when it saw nothing. A reading of 0 (the
+        ultrasonic "too near to measure") has no ray.
+    """
+    reach = np.where(np.isfinite(ranges_m), ranges_m, max_ranges_m)
+    valid = reach > 0.0
+    bearing = pose[2] + angles_rad[valid]
+    directions = _columns((np.cos(bearing), np.sin(bearing)))
+    origins = pose[:2] + rim_radius_m * directions
+    return origins, directions, reach[valid]
+
+
+def _columns(pair: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+    """``np.column_stack`` of two 1-D arrays of one length (the same array, cheaper)."""
+    a, b = pair
+    out = np.empty((len(a), 2))
+    out[:, 0] = a
+    out[:, 1] = b
+    return out
 
 
 def usable(ranges: np.ndarray) -> np.ndarray:

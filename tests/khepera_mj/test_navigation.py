@@ -14,7 +14,7 @@ from khepera_mj.evaluation import evaluate, load
 from khepera_mj.geometry import KHEPERA_IV
 from khepera_mj.navigation import Mode, NavigatorParams, YieldParams, mode_family
 from khepera_mj.scenario import AVOIDERS, TRACKERS, builtin_names
-from tests.khepera_mj._episodes import Episode, run_episode
+from tests.khepera_mj._episodes import JITTER, Episode, run_episode
 
 pytestmark = pytest.mark.sim
 
@@ -54,12 +54,15 @@ def _entries_while_tracking(result, tolerance_m: float) -> int:
     region (robot radius + clearance, less ``tolerance_m`` for the tracking error) to inside.
 
     An avoidance may end next to a known wall (the safety shield keeps the body off it); the
-    tracker then starts inside the inflated region, which is not an entry.
+    tracker then starts inside the inflated region, which is not an entry. Nor is a step spent
+    turning in place (``ALIGNING``: no forward command), where the centre moves only as the
+    body coasts to rest from the avoider's last command.
     """
     scenario = result.task.scenario
     inflation = KHEPERA_IV.body_radius_m + scenario.planner.clearance_m - tolerance_m
     clearance = scenario.known_map.clearance(result.series["pose"][:, :2])
-    tracking = mode_family(result.series["mode"]) == Mode.TRACKING
+    modes = result.series["mode"]
+    tracking = (mode_family(modes) == Mode.TRACKING) & (modes != int(Mode.ALIGNING))
     inside = clearance < inflation
     entered = inside[1:] & ~inside[:-1] & tracking[1:] & tracking[:-1]
     return int(np.count_nonzero(entered))
@@ -97,15 +100,19 @@ def test_builtin_scenarios_reach_the_goal_without_contact(name, tracker, avoider
 
 
 def test_a_robot_stuck_at_a_moved_obstacle_replans_and_reaches_the_goal():
-    # Seed 4 moves paper-s3's unexpected obstacles along the route: the avoidance of the
-    # bottle leaves the robot 12 mm from the upper wall, where it stays from 24 s on (the
-    # shield stops every forward move the tracker asks for, towards a reference that has run
-    # on round the wall's end).
-    jitter = {"disturbances.obstacle_jitter": 0.15}
-    stuck = evaluate("paper-s3", seed=4, overrides={**jitter, "navigator.replan": False})
+    # Seed 3 moves paper-s3's unexpected obstacles along the route: without replanning the
+    # fuzzy pair does not reach the goal in the episode's time; with it (the golden run, shared
+    # with test_golden_metrics) it plans round them and does, without contact.
+    moved = Episode("paper-s3", "fuzzy", "fuzzy", seed=3, overrides=JITTER)
+    stuck = evaluate(
+        "paper-s3",
+        tracker="fuzzy",
+        avoider="fuzzy",
+        seed=3,
+        overrides={**dict(JITTER), "navigator.replan": False},
+    )
     assert not stuck.metrics["reached_goal"] and stuck.metrics["replans"] == 0
-    result = evaluate("paper-s3", seed=4, overrides=jitter)
-    m = result.metrics
+    m = run_episode(moved).metrics
     assert m["reached_goal"] and m["collisions"] == 0 and m["replans"] >= 1, m
 
 
@@ -274,7 +281,8 @@ def test_reward_is_progress_along_the_reference_without_jumps(name, avoider):
 
 def test_yielding_to_the_moving_obstacle_avoids_contact_on_scenario_4():
     """By default the robot waits where its path meets the shuttle's sweep and crosses once the
-    shuttle has gone by; without the yield, reactive avoidance alone is caught by it."""
+    shuttle has gone by; without the yield, reactive avoidance alone is caught by it (on the
+    unsmoothed route: on the smoothed one, timed differently, it happens to slip through)."""
     result = evaluate("paper-s4", tracker="smc", avoider="fuzzy")
     m = result.metrics
     assert m["reached_goal"] and m["collisions"] == 0
@@ -282,6 +290,7 @@ def test_yielding_to_the_moving_obstacle_avoids_contact_on_scenario_4():
         "paper-s4",
         tracker="smc",
         avoider="fuzzy",
+        overrides={"planner.smooth": False},
         navigator_params=NavigatorParams(yield_=YieldParams(enabled=False)),
     ).metrics
     assert reactive["collisions"] > 0

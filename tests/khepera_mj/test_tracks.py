@@ -254,3 +254,40 @@ def test_a_fast_track_moves_only_with_evidence_in_evidence_periods(intruded_peri
         intrusions = np.full(len(hits), 30 <= k < 30 + intruded_periods)
         (track,) = tracker.update(hits, k * DT_S, intrusions)
     assert track.speed_mps > 0.1 and track.moving is moving
+
+
+def test_ray_history_over_many_periods_matches_testing_every_kept_ray():
+    """The rows of expired rays are reused: the answer is still that of every ray of the
+    last window_s at least min_age_s old, tested one by one (random rays and points)."""
+    hits = 0
+    from khepera_mj.navigation.tracks import RayHistory
+
+    rng = np.random.default_rng(7)
+    history = RayHistory(
+        window_s=0.3, min_age_s=0.1, across_m=0.05, short_m=0.03, spread_rad=0.3, grazing_rad=0.4
+    )
+    kept: list[tuple[float, np.ndarray, np.ndarray, float]] = []
+    for period in range(120):
+        time_s = 0.02 * period
+        points = rng.uniform(-1.0, 1.0, (int(rng.integers(0, 6)), 2))
+        expected = np.zeros(len(points), dtype=bool)
+        for t, origin, direction, reach in kept:
+            if not (time_s - 0.3 <= t <= time_s - 0.1):
+                continue
+            rel = points - origin
+            along = (rel * direction).sum(axis=1)
+            across = np.abs(rel[:, 0] * direction[1] - rel[:, 1] * direction[0])
+            short = reach - along
+            tolerance = np.minimum(np.tan(0.3) * along, np.tan(0.4) * short)
+            on_ray = across < np.minimum(0.05, tolerance)
+            expected |= on_ray & (along > 0.0) & (short > 0.03)
+        assert history.intrusions(points, time_s).tolist() == expected.tolist()
+        hits += int(expected.sum())
+        k = int(rng.integers(0, 14))  # a varying number of rays a period
+        angles = rng.uniform(-np.pi, np.pi, k)
+        origins = rng.uniform(-0.5, 0.5, (k, 2))
+        directions = np.column_stack((np.cos(angles), np.sin(angles)))
+        reach = rng.uniform(0.1, 1.5, k)
+        history.add(origins, directions, reach, time_s)
+        kept += [(time_s, origins[i], directions[i], reach[i]) for i in range(k)]
+    assert hits > 5  # the random points do fall on rays
