@@ -4,8 +4,9 @@
 keeps the points that something moved through (a shuttle going back and forth leaves its
 line); :class:`MovingObstacles` owns both for the navigator. :class:`YieldDecision` is the
 yield's small state machine: ``NONE`` (nothing to yield to), ``HOLD`` (the reference waits
-short of where the path crosses the sweep) and ``CROSS`` (across it in a hurry, behind the
-obstacle that has just gone by). Pure numpy.
+short of where the path crosses the sweep; only with the passage decision off, see
+:class:`~khepera_mj.navigation.params.PassageParams`) and ``CROSS`` (across it in a hurry,
+behind the obstacle that has just gone by). Pure numpy.
 """
 
 from __future__ import annotations
@@ -433,22 +434,35 @@ class YieldDecision:
             return True
         return False
 
-    def approach(self, crossing: Crossing, s_now: float, step_m: float, time_s: float) -> bool:
+    def approach(
+        self,
+        crossing: Crossing,
+        s_now: float,
+        step_m: float,
+        time_s: float,
+        s_robot_m: float | None = None,
+        may_hold: bool = True,
+    ) -> bool:
         """Tracking towards the sweep: cross it if the obstacle has just gone by (or the
-        reference is already in it), else hold where the path meets it.
+        reference, or the robot, is already in it), else hold where the path meets it.
 
         Args:
             crossing: The crossing ahead.
             s_now: The reference point's arc length.
             step_m: How far the reference moves this period.
             time_s: Episode time (s).
+            s_robot_m: The arc length of the path point nearest the robot, if known: a robot
+                already past where the path meets the sweep (a reference held back behind
+                it) would hold inside the sweep, on the obstacle's line; it crosses instead.
+            may_hold: ``False``: cross in any case (another part decides whether to wait).
 
         Returns:
             Whether to hold (the reference then waits at ``crossing.s_enter_m``).
         """
         if s_now + step_m < crossing.s_enter_m:
             return False
-        if s_now >= crossing.s_enter_m or self.gone_by(crossing, time_s):
+        inside = max(s_now, -np.inf if s_robot_m is None else s_robot_m) >= crossing.s_enter_m
+        if inside or not may_hold or self.gone_by(crossing, time_s):
             self._start_cross(crossing)
             return False
         self.state = YieldState.HOLD

@@ -301,7 +301,17 @@ class Navigator:
             family is Mode.TRACKING
             and crossing is not None
             and yielding.state is YieldState.NONE
-            and yielding.approach(crossing, s_now, current.v_mps * dt_s, time_s)
+            and yielding.approach(
+                crossing,
+                s_now,
+                current.v_mps * dt_s,
+                time_s,
+                self._robot_arclength(xy, s_now),
+                # With the passage decision on, waiting for movers is its business (on the
+                # tracks' time windows, outside their corridors); the sweep of a mover's
+                # past passes is crossed in a hurry, never waited on.
+                may_hold=not self.params.passage.enabled,
+            )
         ):
             ref.wait_at(crossing.s_enter_m)  # hold where the path meets the sweep
             family = Mode.AVOIDING
@@ -421,8 +431,13 @@ class Navigator:
                 None,
             )
         if self.yielding.holding or self.passage_holds:
-            # The reference waits short of the sweep or the mover's corridor, at rest.
-            return Mode.YIELDING, self.tracker(pose, _at_rest(reference), dt_s), None
+            # The reference waits short of the sweep or the mover's corridor, at rest. A
+            # tracker far from an at-rest reference drives at its top speed (the waiting point
+            # moves on as the mover's corridor does): the robot closes on it no faster than the
+            # reference's cruise speed, so that it stops there and does not run on into the
+            # corridor or the sweep.
+            wheels = self.tracker(pose, _at_rest(reference), dt_s)
+            return Mode.YIELDING, _no_faster(wheels, self.reference.trajectory.speed_mps), None
         if family is Mode.AVOIDING:
             rim, _ = self.trigger.polar(pose, percept.memory)
             obstacle = percept.memory[int(np.argmin(rim))]
@@ -491,6 +506,16 @@ class Navigator:
 
 def _at_rest(sample: TrajectorySample) -> TrajectorySample:
     return dataclasses.replace(sample, v_mps=0.0, w_radps=0.0, dv_mps2=0.0, dw_radps2=0.0)
+
+
+def _no_faster(wheels: WheelSpeeds, speed_mps: float) -> WheelSpeeds:
+    """The wheel speeds scaled down (both alike: the same curvature) so that the linear speed
+    is at most ``speed_mps`` (m/s)."""
+    v = 0.5 * (float(wheels[0]) + float(wheels[1]))
+    if abs(v) <= speed_mps:
+        return wheels
+    scale = speed_mps / abs(v)
+    return WheelSpeeds(scale * float(wheels[0]), scale * float(wheels[1]))
 
 
 def _sped_up(sample: TrajectorySample, factor: float) -> TrajectorySample:

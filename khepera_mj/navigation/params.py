@@ -298,7 +298,10 @@ class PassageParams:
     :func:`~khepera_mj.navigation.passage.decide_passage` and the navigator.
 
     Attributes:
-        enabled: Decide on the movers' time windows (``False``: the sweep's yield alone).
+        enabled: Decide on the movers' time windows; the sweep's yield then only crosses a
+            sweep in a hurry and never holds the robot at it (a sweep is where a mover went,
+            not where it will be: holding there kept robots on a shuttle's line, inside its
+            corridor, until it came back). ``False``: the sweep's yield alone.
         horizon_s: How far ahead a mover's corridor is predicted (s).
         margin_m: Clearance (m) added to a mover's seen extent and the robot's radius: the
             corridor's half-width (the seen surface's centre lies short of the mover's own).
