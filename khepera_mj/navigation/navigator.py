@@ -206,6 +206,7 @@ class Navigator:
         self.mode = Mode.TRACKING
         self._avoid_since_s = 0.0
         self.passage = PassageDecision(Passage.CLEAR)
+        self._passage_held = False  # the reference at rest at the passage's waiting point
         _reset(self.tracker)
         _reset(self.avoider)
 
@@ -287,7 +288,7 @@ class Navigator:
         yielding.update_cross(crossing, s_now)
         at_goal = np.hypot(*(xy - self.goal_xy_m)) < self.goal_tolerance_m
         if not at_goal:
-            family = self._pass(xy, percept, s_now, family)
+            family = self._pass(xy, percept, s_now, current.v_mps * dt_s, family)
         if at_goal:
             yielding.release()
             self.passage = PassageDecision(Passage.CLEAR)
@@ -301,6 +302,7 @@ class Navigator:
             family is Mode.TRACKING
             and crossing is not None
             and yielding.state is YieldState.NONE
+            and self.passage.passage.goes  # not on the way to a waiting point
             and yielding.approach(
                 crossing,
                 s_now,
@@ -357,8 +359,10 @@ class Navigator:
 
     @property
     def passage_holds(self) -> bool:
-        """Whether the robot waits short of a mover's corridor or backs out of it."""
-        return self.passage.passage in (Passage.WAIT, Passage.BACK)
+        """Whether the robot waits short of a mover's corridor (the reference at rest at the
+        waiting point) or backs out of it."""
+        passage = self.passage.passage
+        return passage is Passage.BACK or (passage is Passage.WAIT and self._passage_held)
 
     def _robot_arclength(self, xy: np.ndarray, s_now: float) -> float:
         """The arc length of the path point nearest the robot, within ``lookahead_m`` of the
@@ -369,11 +373,14 @@ class Navigator:
         k = int(np.argmin(np.hypot(*(window - xy).T)))
         return float(ref.path_s[i0 + k])
 
-    def _pass(self, xy: np.ndarray, percept: Percept, s_now: float, family: Mode) -> Mode:
+    def _pass(
+        self, xy: np.ndarray, percept: Percept, s_now: float, step_m: float, family: Mode
+    ) -> Mode:
         """The decision on the moving tracks' time windows (see :mod:`.passage`), while
         tracking or holding for one: wait short of a corridor, or back out of it, with the
-        reference at rest at the waiting point; go (hurrying, or at the reference's pace)
-        otherwise. Returns the mode family."""
+        reference at rest at the waiting point (a reference still short of that point goes
+        on at its pace, ``step_m`` this period, up to it); go (hurrying, or at the
+        reference's pace) otherwise. Returns the mode family."""
         p, ref = self.params.passage, self.reference
         holding = self.passage_holds
         following = family is Mode.TRACKING and ref.aligning is Alignment.NONE
@@ -397,7 +404,17 @@ class Navigator:
                 hurrying=self.passage.passage is Passage.HURRY,
             )  # fmt: skip
         self.passage = decision
+        if decision.passage is Passage.WAIT and s_now + step_m < decision.s_wait_m:
+            # The reference is short of the waiting point: it goes on at its own pace and
+            # stops there (set forward to the point at rest, it had the tracker race there
+            # and, released, race after it).
+            self._passage_held = False
+            if holding:  # the corridor moved on along the path: so does the reference
+                _reset(self.tracker)
+                return Mode.TRACKING
+            return family
         if decision.passage in (Passage.WAIT, Passage.BACK):
+            self._passage_held = True
             if not holding:
                 self.yielding.release()
             ref.wait_at(decision.s_wait_m)
@@ -459,7 +476,7 @@ class Navigator:
             wheels = wheel_speeds_from_unicycle(0.0, turn, self.geometry.wheel_base_m)
             return Mode.ALIGNING, wheels, None
         hurry = self.passage.passage is Passage.HURRY
-        if self.yielding.crossing_now or hurry:
+        if (self.yielding.crossing_now and self.passage.passage.goes) or hurry:
             # Across the sweep in a hurry, behind the obstacle that has just gone by, or
             # across a mover's corridor before it comes.
             factor = self.params.passage.speed_factor if hurry else self.yielding.speed_factor
