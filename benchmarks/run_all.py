@@ -1,11 +1,12 @@
 """Runs every benchmark and prints one table: each row a ratio measured side by side.
 
 Run from the repository root: ``python benchmarks/run_all.py [--profile] [--only NAMES]``
-(NAMES: comma-separated of pipeline, sugeno, planner, video, sweep, memory). With ``--profile``
-the cProfile breakdown of one closed-loop episode follows the table. Each row's two sides are
-measured in the same process and the same run (interleaved where the benchmark allows), because
-this 2-core machine is shared and absolute seconds alone mean little; the load averages before
-and after are printed with the table. A full run takes about 4 minutes here.
+(NAMES: comma-separated of pipeline, peer, sugeno, planner, video, sweep, memory; ``peer``
+needs the optional ``bench`` extra, IR-SIM, and says so in its row where it is missing). With
+``--profile`` the cProfile breakdown of one closed-loop episode follows the table. Each row's two
+sides are measured in the same process and the same run (interleaved where the benchmark
+allows), because this 2-core machine is shared and absolute seconds alone mean little; the load
+averages before and after are printed with the table. A full run takes about 4 minutes here.
 """
 
 from __future__ import annotations
@@ -26,13 +27,14 @@ import numpy as np  # noqa: E402
 from benchmarks import (  # noqa: E402
     bench_controllers,
     bench_memory,
+    bench_peer_irsim,
     bench_pipeline,
     bench_planner,
     bench_sweep,
     bench_video,
 )
 
-BENCHMARKS = ("pipeline", "sugeno", "planner", "video", "sweep", "memory")
+BENCHMARKS = ("pipeline", "peer", "sugeno", "planner", "video", "sweep", "memory")
 
 
 def _row(name: str, value: str, target: str, met: bool | None, side_by_side: str) -> dict:
@@ -103,6 +105,27 @@ def pipeline_rows(repeats: int = 2) -> list[dict]:
             ),
         ]
     return rows
+
+
+def peer_rows(repeats: int = 3) -> list[dict]:
+    """khepera-mj's control step against IR-SIM's step on the same map (bench_peer_irsim)."""
+    name = "control step / IR-SIM's step, paper-s1"
+    try:
+        r = bench_peer_irsim.run(repeats=repeats)
+    except bench_peer_irsim.PeerMissing as err:
+        return [_row(name, "not run", "-", None, str(err))]
+    return [
+        _row(
+            name,
+            f"{r['ratio']:.2f}x",
+            "-",
+            None,
+            f"{r['ours_ms']:.2f} ms (10 MuJoCo substeps, contacts, rangefinders, navigator) vs "
+            f"{r['irsim_ms']:.2f} ms (ir-sim {r['irsim_version']}: kinematic, 13-beam lidar, "
+            f"dash); {r['steps']} steps, median of {r['repeats']} interleaved, load "
+            f"{r['load_before']:.1f} -> {r['load_after']:.1f}",
+        )
+    ]
 
 
 def _sugeno_max_difference(n: int, seed: int = 0) -> tuple[float, int]:
@@ -277,6 +300,7 @@ def memory_rows() -> list[dict]:
 
 RUNNERS = {
     "pipeline": pipeline_rows,
+    "peer": peer_rows,
     "sugeno": sugeno_rows,
     "planner": planner_rows,
     "video": video_rows,

@@ -320,12 +320,36 @@ def _bins(values: np.ndarray, integer: bool) -> list[tuple[float, float, str]]:
     return [(float(a), float(b), f"{0.5 * (a + b):.3g}") for a, b in itertools.pairwise(edges)]
 
 
+def difficulty_axes(
+    rows: Sequence[Mapping[str, Any]],
+) -> tuple[list[tuple[str, str]], list[tuple[str, str, float]]]:
+    """The difficulty metrics the rows' worlds differ in, and those they all share.
+
+    A metric with one value in every world (a suite generated with a fixed count of unexpected
+    obstacles on the route, for example) says nothing about difficulty: it gets no panel in
+    :func:`plot_difficulty`, only a mention of its value.
+
+    Returns:
+        ``(varying, constant)``: ``(key, label)`` of each metric with at least two values,
+        ``(key, label, value)`` of each with exactly one; metrics no row has are in neither.
+    """
+    varying, constant = [], []
+    for key, label in DIFFICULTY_METRICS:
+        values = {_meta(r, key) for r in rows} - {None}
+        if len(values) > 1:
+            varying.append((key, label))
+        elif values:
+            constant.append((key, label, float(values.pop())))
+    return varying, constant
+
+
 def plot_difficulty(rows: Sequence[Mapping[str, Any]], path: str | Path, title: str) -> Path:
     """Success rate and median travel time of each pair against each difficulty metric.
 
     The worlds are binned by the metric's quintiles (integer metrics: one bin per value); a point
     is drawn at the bin's median metric value. Error bars: the Wilson 95 % interval of the
-    success rate, the inter-quartile range of the travel time.
+    success rate, the inter-quartile range of the travel time. A metric that is the same in
+    every world gets no panel; the title gives its value (:func:`difficulty_axes`).
 
     Returns:
         The written PNG.
@@ -335,9 +359,7 @@ def plot_difficulty(rows: Sequence[Mapping[str, Any]], path: str | Path, title: 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    metrics = [
-        (k, label) for k, label in DIFFICULTY_METRICS if any(_meta(r, k) is not None for r in rows)
-    ]
+    metrics, constant = difficulty_axes(rows)
     fig, panels = plt.subplots(
         2,
         max(1, len(metrics)),
@@ -402,9 +424,10 @@ def plot_difficulty(rows: Sequence[Mapping[str, Any]], path: str | Path, title: 
             panels[row, col].set_xlabel(label)
             panels[row, col].grid(True, alpha=0.3)
     panels[0, 0].legend(fontsize=7)
+    same = "; ".join(f"{label}: {value:g} in every world" for _, label, value in constant)
     fig.suptitle(
         f"{title}: success (Wilson 95 % interval) and travel time (median, IQR) against "
-        "difficulty; worlds binned by quintile"
+        "difficulty; worlds binned by quintile" + (f"\n({same})" if same else "")
     )
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)

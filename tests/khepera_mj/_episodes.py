@@ -73,6 +73,19 @@ DIGEST_SERIES = ("pose", "wheel_command_mps")
 _CACHE: dict[Episode, Any] = {}
 
 
+def shared(episode: Episode, *values: Any):
+    """A ``pytest.param`` for a test that reads ``episode``'s shared run.
+
+    Under pytest-xdist (``--dist loadgroup``) every test of one episode goes to the same
+    worker, so each episode still runs once per test session.
+    """
+    import pytest
+
+    return pytest.param(
+        *(values or (episode,)), id=episode.key, marks=pytest.mark.xdist_group(episode.key)
+    )
+
+
 def run_episode(episode: Episode):
     """``evaluate`` for ``episode``, run once per test session and shared between tests."""
     if episode not in _CACHE:

@@ -273,6 +273,28 @@ def test_a_leaderboard_says_when_and_where_its_rows_ran():
     assert rows_ran(rows[:1]) == "rows finished 2026-12-15T11:00:00Z on b"
 
 
+def test_a_metric_every_world_shares_gets_no_difficulty_panel(tmp_path):
+    from khepera_mj.leaderboard import difficulty_axes, plot_difficulty
+
+    rows = [
+        {
+            "tracker": "smc",
+            "avoider": "fuzzy",
+            "reached_goal": i % 2 == 0,
+            "travel_time_s": 30.0 + i,
+            "meta": {"tortuosity": 1.0 + 0.1 * i, "unexpected_on_route": 3},
+        }
+        for i in range(6)
+    ]
+    varying, constant = difficulty_axes(rows)
+    assert varying == [("tortuosity", "tortuosity")]
+    assert constant == [("unexpected_on_route", "unexpected obstacles on the route", 3.0)]
+    rows[0]["meta"]["unexpected_on_route"] = 2
+    assert [k for k, _ in difficulty_axes(rows)[0]] == ["tortuosity", "unexpected_on_route"]
+    assert difficulty_axes([{"meta": {}}]) == ([], [])
+    assert plot_difficulty(rows, tmp_path / "b.png", "t").stat().st_size > 0
+
+
 def test_interval_statistics_have_their_textbook_values():
     lo, hi = wilson_interval(0, 10)
     assert lo == 0.0 and hi == pytest.approx(0.2775, abs=1e-4)

@@ -14,7 +14,7 @@ import os
 
 import pytest
 
-from tests.khepera_mj._episodes import ALL_EPISODES, GOLDEN_PATH, fingerprint, run_episode
+from tests.khepera_mj._episodes import ALL_EPISODES, GOLDEN_PATH, fingerprint, run_episode, shared
 
 pytestmark = pytest.mark.sim
 
@@ -40,7 +40,7 @@ def test_golden_file_covers_every_guarded_episode():
     assert sorted(golden) == sorted(e.key for e in ALL_EPISODES)
 
 
-@pytest.mark.parametrize("episode", ALL_EPISODES, ids=lambda e: e.key)
+@pytest.mark.parametrize("episode", [shared(e) for e in ALL_EPISODES])
 def test_episode_matches_golden(episode):
     found = fingerprint(run_episode(episode))
     if REGENERATE:

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import itertools
 import json
 import subprocess
 import sys
@@ -13,8 +12,8 @@ import pytest
 from khepera_mj.evaluation import evaluate, load
 from khepera_mj.geometry import KHEPERA_IV
 from khepera_mj.navigation import Mode, NavigatorParams, YieldParams, mode_family
-from khepera_mj.scenario import AVOIDERS, TRACKERS, builtin_names
-from tests.khepera_mj._episodes import JITTER, Episode, run_episode
+from khepera_mj.scenario import builtin_names
+from tests.khepera_mj._episodes import BUILTIN_EPISODES, JITTER, Episode, run_episode, shared
 
 pytestmark = pytest.mark.sim
 
@@ -76,8 +75,10 @@ def _entries_while_tracking(result, tolerance_m: float) -> int:
 KNOWN_GAPS: dict[tuple[str, str, str], set[str]] = {}
 
 
-@pytest.mark.parametrize("name", sorted(builtin_names()))
-@pytest.mark.parametrize(("tracker", "avoider"), list(itertools.product(TRACKERS, AVOIDERS)))
+@pytest.mark.parametrize(
+    ("name", "tracker", "avoider"),
+    [shared(e, e.scenario, e.tracker, e.avoider) for e in BUILTIN_EPISODES],
+)
 def test_builtin_scenarios_reach_the_goal_without_contact(name, tracker, avoider):
     # The same run as the golden-metrics guard's (one run per session serves both).
     result = run_episode(Episode(name, tracker, avoider))
@@ -99,11 +100,14 @@ def test_builtin_scenarios_reach_the_goal_without_contact(name, tracker, avoider
         pytest.xfail(f"known gap: {'; '.join(failed.values())}")
 
 
-def test_a_robot_stuck_at_a_moved_obstacle_replans_and_reaches_the_goal():
+_MOVED = Episode("paper-s3", "fuzzy", "fuzzy", seed=3, overrides=JITTER)
+
+
+@pytest.mark.parametrize("moved", [shared(_MOVED)])
+def test_a_robot_stuck_at_a_moved_obstacle_replans_and_reaches_the_goal(moved):
     # Seed 3 moves paper-s3's unexpected obstacles along the route: without replanning the
     # fuzzy pair does not reach the goal in the episode's time; with it (the golden run, shared
     # with test_golden_metrics) it plans round them and does, without contact.
-    moved = Episode("paper-s3", "fuzzy", "fuzzy", seed=3, overrides=JITTER)
     stuck = evaluate(
         "paper-s3",
         tracker="fuzzy",
