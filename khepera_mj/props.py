@@ -166,7 +166,7 @@ class ShuttleObstacle(composer.Entity):
         self.geom = add_shape_geom(
             self._mjcf_root.worldbody, "obstacle", shape_recentred(shape), height / 2.0, rgba, 0.0
         )
-        self._mocap_cache: tuple[object, int] | None = None
+        self._mocap_cache: tuple[object, object, np.ndarray] | None = None
 
     @property
     def mjcf_model(self):
@@ -185,24 +185,29 @@ class ShuttleObstacle(composer.Entity):
         frame.pos = (cx, cy, self.height_m / 2.0)
         return frame
 
-    def _mocap_id(self, physics) -> int:
+    def _mocap_row(self, physics) -> np.ndarray:
+        """The body's row of ``mocap_pos``: a view into MuJoCo's data, found once per model
+        and data (the substep hook writes it 10 times a control step)."""
         cached = self._mocap_cache
-        if cached is not None and cached[0] is physics.model.ptr:
-            return cached[1]
+        if cached is not None and cached[0] is physics.model.ptr and cached[1] is physics.data.ptr:
+            return cached[2]
         frame = mjcf.get_attachment_frame(self._mjcf_root)
         if frame is None or frame.mocap != "true":
             raise RuntimeError("ShuttleObstacle: not attached as a mocap body; use attach_to()")
         mocap_id = int(physics.bind(frame).mocapid)  # a mocap body's binding has no element_id
-        self._mocap_cache = (physics.model.ptr, mocap_id)
-        return mocap_id
+        row = physics.data.mocap_pos[mocap_id]
+        self._mocap_cache = (physics.model.ptr, physics.data.ptr, row)
+        return row
 
     def get_position_xy(self, physics) -> np.ndarray:
         """The obstacle's centre (x, y) in the world frame (m)."""
-        return physics.data.mocap_pos[self._mocap_id(physics), :2]
+        return self._mocap_row(physics)[:2]
 
     def set_position_xy(self, physics, x_m: float, y_m: float) -> None:
         """Moves the obstacle's centre to (x_m, y_m) (m); it takes effect at the next step."""
-        physics.data.mocap_pos[self._mocap_id(physics), :2] = (x_m, y_m)
+        row = self._mocap_row(physics)
+        row[0] = x_m
+        row[1] = y_m
 
     def initialize_episode(self, physics, random_state) -> None:
         """Puts the obstacle where its path starts (the physics time is 0 after a reset)."""
