@@ -27,6 +27,25 @@ def _load_golden() -> dict:
     return json.loads(GOLDEN_PATH.read_text(encoding="utf-8"))
 
 
+def _store(key: str, found: dict) -> None:
+    """Writes one run's fingerprint into the golden file. Under pytest-xdist several workers
+    regenerate at once: the read-modify-write holds an exclusive lock, so none loses another's
+    entry, and the file is replaced whole, so none reads it half-written."""
+    import fcntl
+
+    lock_path = GOLDEN_PATH.with_name(f".{GOLDEN_PATH.name}.lock")
+    with open(lock_path, "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        golden = _load_golden()
+        golden[key] = found
+        partial = GOLDEN_PATH.with_name(f".{GOLDEN_PATH.name}.partial")
+        partial.write_text(
+            json.dumps(dict(sorted(golden.items())), indent=1, allow_nan=True) + "\n",
+            encoding="utf-8",
+        )
+        partial.replace(GOLDEN_PATH)
+
+
 def _same(a, b) -> bool:
     if isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b):
         return True
@@ -44,12 +63,7 @@ def test_golden_file_covers_every_guarded_episode():
 def test_episode_matches_golden(episode):
     found = fingerprint(run_episode(episode))
     if REGENERATE:
-        golden = _load_golden()
-        golden[episode.key] = found
-        GOLDEN_PATH.write_text(
-            json.dumps(dict(sorted(golden.items())), indent=1, allow_nan=True) + "\n",
-            encoding="utf-8",
-        )
+        _store(episode.key, found)
         return
     expected = _load_golden()[episode.key]
     diff = {
