@@ -284,9 +284,10 @@ def test_reward_is_progress_along_the_reference_without_jumps(name, avoider):
 
 
 def test_yielding_to_the_moving_obstacle_avoids_contact_on_scenario_4():
-    """By default the robot waits where its path meets the shuttle's sweep and crosses once the
-    shuttle has gone by; without the yield, reactive avoidance alone is caught by it (on the
-    unsmoothed route: on the smoothed one, timed differently, it happens to slip through)."""
+    """By default the robot yields to the shuttle (the passage decision on its track waits
+    outside its corridor; the sweep it leaves is crossed in a hurry); without the yield,
+    reactive avoidance alone is caught by it (on the unsmoothed route: on the smoothed one,
+    timed differently, it happens to slip through)."""
     result = evaluate("paper-s4", tracker="smc", avoider="fuzzy")
     m = result.metrics
     assert m["reached_goal"] and m["collisions"] == 0
