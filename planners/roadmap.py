@@ -56,6 +56,8 @@ import networkx as nx
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.interpolate import BSpline
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from planners import validation
@@ -341,51 +343,125 @@ class _Roadmap:
     nodes: NDArray[np.float64]
     pairs: NDArray[np.intp]
     lengths: NDArray[np.float64]
-    graph: nx.Graph = field(repr=False)
+    graph: nx.Graph | None = field(repr=False)  # None: a round left disconnected
     route: tuple[int, ...]
     candidates: int
 
 
-def _build_roadmap(
-    world: WorldMap, start: NDArray, goal: NDArray, random_nodes: NDArray, params: PlannerParams
-) -> _Roadmap:
-    """Steps 2-5 on the given random nodes."""
-    margin = params.margin_m
-    nodes = np.vstack([start, random_nodes, goal])
-    k_all = len(nodes)
-    start_id, goal_id = 0, k_all - 1
-    k = min(k_all - 1, max(params.neighbor_count, math.ceil(2.0 * math.e * math.log(k_all))))
-    tree = cKDTree(nodes)
-    _, nbr = tree.query(nodes, k=k + 1)
-    nbr = np.asarray(nbr).reshape(k_all, -1)
-    i = np.repeat(np.arange(k_all), nbr.shape[1] - 1)
-    j = nbr[:, 1:].reshape(-1)
-    mid = (i != start_id) & (i != goal_id) & (j != start_id) & (j != goal_id)
-    pairs = np.unique(np.sort(np.column_stack([i[mid], j[mid]]), axis=1), axis=0)
-    pairs = pairs[pairs[:, 0] != pairs[:, 1]]
-    candidates = len(pairs)
-    pairs = pairs[world.segments_free(nodes[pairs[:, 0]], nodes[pairs[:, 1]], margin)]
-    # Step 4: start and goal try every node, nearest first, and keep their k nearest visible.
-    ends = []
-    for end in (start_id, goal_id):
-        others = np.array([n for n in range(k_all) if n != end])
-        order = others[np.argsort(np.hypot(*(nodes[others] - nodes[end]).T), kind="stable")]
-        candidates += len(order)
-        ok = world.segments_free(np.repeat(nodes[end][None], len(order), 0), nodes[order], margin)
-        ends.append(np.column_stack([np.full(int(min(k, ok.sum())), end), order[ok][:k]]))
-    pairs = np.unique(np.sort(np.vstack([pairs, *ends]), axis=1), axis=0).astype(np.intp)
-    lengths = np.hypot(*(nodes[pairs[:, 1]] - nodes[pairs[:, 0]]).T)
-    graph = nx.Graph()
-    graph.add_nodes_from((n, {"xy": (float(x), float(y))}) for n, (x, y) in enumerate(nodes))
-    graph.add_weighted_edges_from(
-        zip(pairs[:, 0].tolist(), pairs[:, 1].tolist(), lengths.tolist(), strict=True)
-    )
-    try:
-        _, route = nx.bidirectional_dijkstra(graph, start_id, goal_id, weight="weight")
-        route_t = tuple(int(n) for n in route)
-    except nx.NetworkXNoPath:
-        route_t = ()
-    return _Roadmap(nodes, pairs, lengths, graph, route_t, candidates)
+class _RoadmapBuilder:
+    """Steps 2-5 over a node set that grows between rounds, keeping what earlier rounds tested.
+
+    Node ids: 0 the start, 1..count the random nodes, count + 1 the goal. The random nodes keep
+    their ids when more are added, so the exact segment test of each pair of random nodes, and
+    of the start and of the goal towards each node, is done once and looked up afterwards
+    (:meth:`WorldMap.segments_free` answers each segment on its own: the same booleans as
+    testing every round's candidates afresh). A round that leaves start and goal disconnected
+    needs only that answer (connected components of the free edges); the networkx graph and
+    Dijkstra are built on the final round only, as before, so the plan is the same bit for bit.
+    """
+
+    def __init__(
+        self, world: WorldMap, start: NDArray, goal: NDArray, params: PlannerParams
+    ) -> None:
+        self.world, self.start, self.goal, self.params = world, start, goal, params
+        self.margin = params.margin_m
+        # A pair (a, b), a < b, of node ids as one integer a * base + b: sorts as (a, b) does.
+        self.base = params.max_node_count + 2
+        self.tested_codes = np.empty(0, dtype=np.int64)  # random-node pairs tested, sorted
+        self.tested_free = np.empty(0, dtype=bool)
+        # Per end (start, goal): is the segment from it to random node id i free (row i - 1),
+        # and the segment from it to the other end.
+        self.end_free = [np.empty(0, dtype=bool), np.empty(0, dtype=bool)]
+        self.end_to_end: list[bool | None] = [None, None]
+
+    def _pairs_free(self, codes: NDArray[np.int64], nodes: NDArray) -> NDArray[np.bool_]:
+        """Segment test of the random-node pairs ``codes`` (sorted, distinct), cached."""
+        tested = self.tested_codes
+        if len(tested):
+            known = tested[np.minimum(np.searchsorted(tested, codes), len(tested) - 1)] == codes
+            new = codes[~known]
+        else:
+            new = codes
+        if len(new):
+            a, b = np.divmod(new, self.base)
+            free = self.world.segments_free(nodes[a], nodes[b], self.margin)
+            merged = np.concatenate([self.tested_codes, new])
+            order = np.argsort(merged, kind="stable")
+            self.tested_codes = merged[order]
+            self.tested_free = np.concatenate([self.tested_free, free])[order]
+        return self.tested_free[np.searchsorted(self.tested_codes, codes)]
+
+    def _end_free(self, which: int, nodes: NDArray) -> NDArray[np.bool_]:
+        """Per node id: is the segment from end ``which`` (0 start, 1 goal) to it free
+        (False at the end's own id)."""
+        k_all = len(nodes)
+        count = k_all - 2
+        end = self.start if which == 0 else self.goal
+        have = len(self.end_free[which])
+        if count > have:
+            fresh = nodes[1 + have : 1 + count]
+            ok = self.world.segments_free(np.repeat(end[None], len(fresh), 0), fresh, self.margin)
+            self.end_free[which] = np.concatenate([self.end_free[which], ok])
+        if self.end_to_end[which] is None:
+            other = self.goal if which == 0 else self.start
+            self.end_to_end[which] = bool(
+                self.world.segments_free(end[None], other[None], self.margin)[0]
+            )
+        flags = np.zeros(k_all, dtype=bool)
+        flags[1 : 1 + count] = self.end_free[which][:count]
+        flags[k_all - 1 if which == 0 else 0] = self.end_to_end[which]
+        return flags
+
+    def build(self, random_nodes: NDArray, final: bool) -> _Roadmap:
+        """Steps 2-5 on ``random_nodes``; the graph and route only when start and goal are
+        connected or ``final`` (else ``graph`` is None and ``route`` empty)."""
+        params = self.params
+        nodes = np.vstack([self.start, random_nodes, self.goal])
+        k_all = len(nodes)
+        start_id, goal_id = 0, k_all - 1
+        k = min(k_all - 1, max(params.neighbor_count, math.ceil(2.0 * math.e * math.log(k_all))))
+        tree = cKDTree(nodes)
+        _, nbr = tree.query(nodes, k=k + 1)
+        nbr = np.asarray(nbr).reshape(k_all, -1)
+        i = np.repeat(np.arange(k_all), nbr.shape[1] - 1)
+        j = nbr[:, 1:].reshape(-1)
+        mid = (i != start_id) & (i != goal_id) & (j != start_id) & (j != goal_id)
+        i, j = i[mid], j[mid]
+        codes = np.unique(np.minimum(i, j).astype(np.int64) * self.base + np.maximum(i, j))
+        a, b = np.divmod(codes, self.base)
+        codes = codes[a != b]
+        candidates = len(codes)
+        codes = codes[self._pairs_free(codes, nodes)]
+        # Step 4: start and goal try every node, nearest first, and keep their k nearest visible.
+        ends = []
+        for which, end in enumerate((start_id, goal_id)):
+            others = np.delete(np.arange(k_all), end)
+            order = others[np.argsort(np.hypot(*(nodes[others] - nodes[end]).T), kind="stable")]
+            candidates += len(order)
+            ok = self._end_free(which, nodes)[order]
+            near = order[ok][:k]
+            ends.append(np.minimum(near, end) * self.base + np.maximum(near, end))
+        codes = np.unique(np.concatenate([codes, *ends]))
+        pairs = np.column_stack(np.divmod(codes, self.base)).astype(np.intp)
+        lengths = np.hypot(*(nodes[pairs[:, 1]] - nodes[pairs[:, 0]]).T)
+        if not final:
+            adjacency = coo_matrix(
+                (np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(k_all, k_all)
+            )
+            _, labels = connected_components(adjacency, directed=False)
+            if labels[start_id] != labels[goal_id]:
+                return _Roadmap(nodes, pairs, lengths, None, (), candidates)
+        graph = nx.Graph()
+        graph.add_nodes_from((n, {"xy": (float(x), float(y))}) for n, (x, y) in enumerate(nodes))
+        graph.add_weighted_edges_from(
+            zip(pairs[:, 0].tolist(), pairs[:, 1].tolist(), lengths.tolist(), strict=True)
+        )
+        try:
+            _, route = nx.bidirectional_dijkstra(graph, start_id, goal_id, weight="weight")
+            route_t = tuple(int(n) for n in route)
+        except nx.NetworkXNoPath:
+            route_t = ()
+        return _Roadmap(nodes, pairs, lengths, graph, route_t, candidates)
 
 
 # ---------------------------------------------------------------------- spline fitting
@@ -599,8 +675,9 @@ def plan(
     # Steps 1-5, with the node count raised while start and goal stay disconnected.
     count = params.node_count
     random_nodes = _sample_free(world, count, margin, rng)
+    builder = _RoadmapBuilder(world, start, goal, params)
     while True:
-        roadmap = _build_roadmap(world, start, goal, random_nodes, params)
+        roadmap = builder.build(random_nodes, final=count >= params.max_node_count)
         if roadmap.route or count >= params.max_node_count:
             break
         new_count = min(2 * count, params.max_node_count)

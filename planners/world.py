@@ -245,10 +245,12 @@ class WorldMap:
     def clearance(self, points_xy: ArrayLike) -> NDArray[np.float64]:
         """Signed distance (m) from each point to the nearest obstacle surface or arena wall.
 
-        A few points (a robot's position, a short predicted arc) inside the arena are measured
-        against the obstacles that can be nearest in their cell of a grid built on first use
-        (:class:`_CellIndex`), with the same arithmetic: the same numbers as measuring every
-        obstacle, at a fraction of the array calls.
+        Points inside the arena are measured against the obstacles that can be nearest in their
+        cell of a grid built on first use (:class:`_CellIndex`), with the same arithmetic: the
+        same numbers as measuring every obstacle. A few points (a robot's position, a short
+        predicted arc) take a plain-float loop (a fraction of the array calls); many points (a
+        route's dense samples) one array pass over their cells' candidates only (about 1.3 of
+        the 6-25 obstacles of the benchmark maps).
 
         Args:
             points_xy: array of shape (..., 2), world frame (m).
@@ -258,15 +260,26 @@ class WorldMap:
             outside the arena.
         """
         p = _as_points(points_xy)
-        if p.ndim == 2 and len(p) <= _FEW_POINTS and self.obstacles:
-            cells = self._cells
-            if cells is None:
-                cells = _CellIndex(self)
-                object.__setattr__(self, "_cells", cells)
-            out = cells.clearance(p.tolist())
+        if not self.obstacles:
+            return self.wall_clearance(p)
+        count = p.size // 2
+        if p.ndim == 2 and count <= _FEW_POINTS:
+            out = self._cell_index().clearance(p.tolist())
             if out is not None:
                 return np.array(out, dtype=np.float64)
+        elif count * len(self.obstacles) >= _MANY_PAIRS:
+            flat = p.reshape(-1, 2)
+            out = self._cell_index().clearance_many(flat)
+            if out is not None:
+                return out.reshape(p.shape[:-1])
         return np.minimum(self.wall_clearance(p), self.obstacle_clearance(p))
+
+    def _cell_index(self) -> _CellIndex:
+        cells = self._cells
+        if cells is None:
+            cells = _CellIndex(self)
+            object.__setattr__(self, "_cells", cells)
+        return cells
 
     def first_blocking(
         self, point_xy: ArrayLike, margin_m: float
@@ -398,8 +411,12 @@ class WorldMap:
         return f"inside {blocker.label()}"
 
 
-#: Up to this many points, WorldMap.clearance measures each against its cell's candidates.
+#: Up to this many points, WorldMap.clearance measures each against its cell's candidates in
+#: plain floats.
 _FEW_POINTS = 8
+#: From this many point-obstacle pairs, WorldMap.clearance measures the points against their
+#: cells' candidates in one array pass (below it, against every obstacle: fewer array calls).
+_MANY_PAIRS = 2048
 
 
 #: Which coordinate of a ray's origin and inverse direction each box side (x0, x1, y0, y1) uses.
@@ -466,6 +483,59 @@ class _CellIndex:
             for row in patterns
         ]
         self.cells = [sets[k] for k in np.ravel(which).tolist()]
+        # The same candidates as flat index lists per cell, for clearance_many: row r of
+        # ``self.boxes`` / ``self.circles`` (the map's, plus one last row infinitely far away,
+        # so that every cell has at least one candidate of each kind) for cell c at
+        # ``flat[offset[c] : offset[c] + count[c]]``.
+        far_box = np.array([[np.inf, np.inf, -np.inf, -np.inf]])
+        far_circle = np.array([[np.inf, np.inf, 0.0]])
+        self.boxes = np.vstack([world._boxes, far_box])
+        self.circles = np.vstack([world._circles, far_circle])
+        self.box_lists = _flat_lists(keep[:, :nb])
+        self.circle_lists = _flat_lists(keep[:, nb:])
+
+    def clearance_many(self, p: NDArray[np.float64]) -> NDArray[np.float64] | None:
+        """Signed clearance of points (N, 2), or ``None`` if one lies outside the grid.
+
+        Each point is measured against its cell's candidates with
+        :meth:`WorldMap.obstacle_clearance`'s array arithmetic (the same operations on the
+        same numbers), as one flat array of (point, candidate) pairs reduced per point.
+        """
+        x, y = p[:, 0], p[:, 1]
+        if not (
+            np.all(x >= 0.0) and np.all(x < self.width_m) and np.all(y >= 0.0)
+            and np.all(y < self.height_m)
+        ):  # fmt: skip
+            return None
+        i = np.minimum((x / self.hx).astype(np.intp), self.nx - 1)
+        j = np.minimum((y / self.hy).astype(np.intp), self.ny - 1)
+        cell = i * self.ny + j
+        wall = np.minimum(np.minimum(x, self.width_m - x), np.minimum(y, self.height_m - y))
+        best = wall
+        for lists, table, kind in (
+            (self.box_lists, self.boxes, "box"),
+            (self.circle_lists, self.circles, "circle"),
+        ):
+            if lists is None:
+                continue
+            flat, offset, count = lists
+            n = count[cell]
+            ends = np.cumsum(n)
+            firsts = ends - n
+            owner = np.repeat(np.arange(len(p)), n)
+            pos = np.arange(int(ends[-1])) - np.repeat(firsts - offset[cell], n)
+            ob = table[flat[pos]]
+            px, py = x[owner], y[owner]
+            if kind == "box":
+                dx = np.maximum(ob[:, 0] - px, px - ob[:, 2])
+                dy = np.maximum(ob[:, 1] - py, py - ob[:, 3])
+                outside = np.hypot(np.maximum(dx, 0.0), np.maximum(dy, 0.0))
+                inside = np.minimum(np.maximum(dx, dy), 0.0)
+                d = outside + inside
+            else:
+                d = np.hypot(px - ob[:, 0], py - ob[:, 1]) - ob[:, 2]
+            best = np.minimum(best, np.minimum.reduceat(d, firsts))
+        return best
 
     def clearance(self, points: list[list[float]]) -> list[float] | None:
         """Signed clearance of each point, or ``None`` if one lies outside the grid."""
@@ -497,6 +567,22 @@ class _CellIndex:
             wall = min(min(x, width - x), min(y, height - y))
             out.append(wall if wall < best else best)
         return out
+
+
+def _flat_lists(
+    keep: NDArray[np.bool_],
+) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.intp]] | None:
+    """Per row of ``keep`` (cells x obstacles of one kind) the columns it keeps, as one flat
+    array with per-row offsets and counts; a row keeping none gets column ``keep.shape[1]``
+    (the table's infinitely far row) instead. None when there are no obstacles of the kind."""
+    if keep.shape[1] == 0:
+        return None
+    empty = ~keep.any(axis=1)
+    padded = np.hstack([keep, empty[:, None]])
+    rows, cols = np.nonzero(padded)  # column ``far`` == keep.shape[1]: the far row
+    count = np.bincount(rows, minlength=len(keep)).astype(np.intp)
+    offset = (np.cumsum(count) - count).astype(np.intp)
+    return cols.astype(np.intp), offset, count
 
 
 def _point_segment_distance(

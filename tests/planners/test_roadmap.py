@@ -6,6 +6,7 @@ import itertools
 
 import numpy as np
 import pytest
+from scipy.spatial import cKDTree
 
 from planners.bspline import arc_length, dense_samples
 from planners.errors import InvalidEndpointError, NoPathError, PlanningError
@@ -70,6 +71,40 @@ def test_roadmap_nodes_edges_and_path_collision_free(which, request, clutter, ma
     np.testing.assert_array_equal(result.control_points[0], result.start_xy)
     np.testing.assert_allclose(spline(0.0), result.start_xy, rtol=0.0, atol=1e-12)
     np.testing.assert_allclose(spline(1.0), result.goal_xy, atol=1e-12)
+
+
+def _roadmap_from_scratch(world: WorldMap, nodes: np.ndarray, params: PlannerParams) -> set:
+    """Steps 2-4 on the final node set, spelled out: each node's k nearest (k = max(neighbour
+    count, ceil(2 e ln K))), kept where the segment is free; start and goal each join their k
+    nearest visible nodes."""
+    margin = params.margin_m
+    k_all = len(nodes)
+    k = min(k_all - 1, max(params.neighbor_count, int(np.ceil(2.0 * np.e * np.log(k_all)))))
+    _, nbr = cKDTree(nodes).query(nodes, k=k + 1)
+    ends = (0, k_all - 1)
+    pairs = set()
+    for a in range(1, k_all - 1):
+        for b in nbr[a, 1:].tolist():
+            if b not in ends and a != b and world.segments_free(nodes[a], nodes[b], margin)[0]:
+                pairs.add((min(a, b), b if a < b else a))
+    for end in ends:
+        others = [n for n in range(k_all) if n != end]
+        others.sort(key=lambda n: np.hypot(*(nodes[n] - nodes[end])))
+        visible = [n for n in others if world.segments_free(nodes[end], nodes[n], margin)[0]]
+        pairs.update((min(end, n), max(end, n)) for n in visible[:k])
+    return pairs
+
+
+@pytest.mark.parametrize("params", [PAPER, DEFAULT], ids=["paper", "default"])
+def test_roadmap_grown_over_rounds_equals_one_built_on_its_final_nodes(params, maze):
+    # The node count is raised several times here; the segment tests of earlier rounds are
+    # reused, and the result must be the roadmap of the final nodes built from scratch.
+    result = plan(maze.world, maze.start_xy, maze.goal_xy, params, np.random.default_rng(5))
+    assert sum("raised node count" in n for n in result.notes) >= 3
+    expected = _roadmap_from_scratch(maze.world, result.nodes, params)
+    assert set(map(tuple, result.edge_pairs.tolist())) == expected
+    assert {tuple(sorted(e)) for e in result.graph.edges} == expected
+    assert list(map(tuple, result.edge_pairs.tolist())) == sorted(expected)
 
 
 def test_route_is_a_graph_path_from_start_to_goal(paper_plan):

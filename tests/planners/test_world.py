@@ -164,3 +164,30 @@ def test_clearance_of_a_few_points_is_the_same_number_as_against_every_obstacle(
                 p = np.round(p, 1)  # on cell edges and obstacle faces
             every = np.minimum(world.wall_clearance(p), world.obstacle_clearance(p))
             np.testing.assert_array_equal(world.clearance(p), every)
+
+
+def test_clearance_of_many_points_is_the_same_number_as_against_every_obstacle():
+    # Many points go through one array pass over their cells' candidates (with a far row for
+    # cells without a candidate of a kind); bitwise the same as measuring every obstacle, for
+    # boxes only, circles only and both, points on cell edges and faces, and any array shape.
+    rng = np.random.default_rng(11)
+    for trial in range(40):
+        obstacles = []
+        for _ in range(int(rng.integers(1, 40))):
+            x, y = rng.uniform(0.0, 2.5, 2)
+            kind = ("box", "circle", "either")[trial % 3]
+            if kind == "box" or (kind == "either" and rng.random() < 0.5):
+                w, h = rng.uniform(0.01, 0.6, 2)
+                obstacles.append(Box(x, y, x + w, y + h))
+            else:
+                obstacles.append(Circle(x, y, rng.uniform(0.01, 0.3)))
+        world = WorldMap(2.7, 2.3, tuple(obstacles))
+        p = np.column_stack((rng.uniform(0.0, 2.7, 3000), rng.uniform(0.0, 2.3, 3000)))
+        if trial % 2:
+            p = np.round(p, 1)  # on cell edges and obstacle faces
+        every = np.minimum(world.wall_clearance(p), world.obstacle_clearance(p))
+        np.testing.assert_array_equal(world.clearance(p), every)
+        np.testing.assert_array_equal(world.clearance(p.reshape(60, 50, 2)), every.reshape(60, 50))
+        p[17] = (-0.01, 1.0)  # one outside the arena: measured against everything
+        every = np.minimum(world.wall_clearance(p), world.obstacle_clearance(p))
+        np.testing.assert_array_equal(world.clearance(p), every)
