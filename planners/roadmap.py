@@ -10,8 +10,9 @@ Steps as built here (world frame, metres; ``margin = robot_radius_m + clearance_
    convex hull of its control points, so a collinear control polygon gives exactly the segment,
    and the edge is kept when the segment is collision-free (an exact closed-form test).
 4. Start and goal joined to their nearest reachable (visible) nodes.
-5. networkx Dijkstra on edge lengths. If start and goal are not connected, nodes are added
-   (the count doubled, up to ``max_node_count``) and steps 2-5 repeated; the notes say so.
+5. Dijkstra (scipy.sparse.csgraph) on edge lengths. If start and goal are not connected, nodes
+   are added (the count doubled, up to ``max_node_count``) and steps 2-5 repeated; the notes
+   say so.
 6. The route's control points concatenated into one clamped cubic B-spline from start to goal.
 
 Shortcutting (``shortcut=True``, the default; ``False`` reproduces the paper). Greedy node
@@ -49,7 +50,7 @@ from __future__ import annotations
 
 import itertools
 import math
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, fields, replace
 from functools import cached_property
 
 import networkx as nx
@@ -57,7 +58,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.interpolate import BSpline
 from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
+from scipy.sparse.csgraph import connected_components, dijkstra
 from scipy.spatial import cKDTree
 
 from planners import validation
@@ -232,9 +233,9 @@ class Plan:
 
     Attributes:
         nodes: (K, 2) roadmap nodes (m); row 0 is the start, row K-1 the goal.
-        edge_pairs: (E, 2) node ids of the roadmap edges (``edges`` builds them on access).
-        graph: networkx Graph over node ids, edge attribute ``weight`` = length (m), node
-            attribute ``xy``.
+        edge_pairs: (E, 2) node ids of the roadmap edges, rows sorted (``edges`` and ``graph``
+            build on access from these).
+        edge_lengths_m: (E,) their lengths (m).
         route: Dijkstra route as node ids from 0 (start) to K-1 (goal); empty if the roadmap
             never connected them (possible only with ``shortcut=True``, see ``notes``).
         control_points: (N, 2) control points of the final clamped cubic B-spline (step 6).
@@ -256,7 +257,7 @@ class Plan:
 
     nodes: NDArray[np.float64]
     edge_pairs: NDArray[np.intp]
-    graph: nx.Graph
+    edge_lengths_m: NDArray[np.float64]
     route: tuple[int, ...]
     control_points: NDArray[np.float64]
     waypoints: NDArray[np.float64]
@@ -278,13 +279,33 @@ class Plan:
         n = self.params.edge_control_points
         frac = np.linspace(0.0, 1.0, n)[:, None]
         out = []
-        for u, v in self.edge_pairs.tolist():
+        for (u, v), length in zip(
+            self.edge_pairs.tolist(), self.edge_lengths_m.tolist(), strict=True
+        ):
             a, b = self.nodes[u], self.nodes[v]
             cp = a + frac * (b - a)
             cp[-1] = b
             cp.setflags(write=False)
-            out.append(RoadmapEdge(u, v, cp, float(self.graph.edges[u, v]["weight"])))
+            out.append(RoadmapEdge(u, v, cp, length))
         return tuple(out)
+
+    @cached_property
+    def graph(self) -> nx.Graph:
+        """The roadmap as a networkx Graph over node ids: edge attribute ``weight`` = length
+        (m), node attribute ``xy`` (built on first access)."""
+        graph = nx.Graph()
+        graph.add_nodes_from(
+            (n, {"xy": (float(x), float(y))}) for n, (x, y) in enumerate(self.nodes.tolist())
+        )
+        graph.add_weighted_edges_from(
+            zip(
+                self.edge_pairs[:, 0].tolist(),
+                self.edge_pairs[:, 1].tolist(),
+                self.edge_lengths_m.tolist(),
+                strict=True,
+            )
+        )
+        return graph
 
     def spline(self) -> BSpline:
         """The final clamped cubic B-spline from start to goal."""
@@ -343,7 +364,6 @@ class _Roadmap:
     nodes: NDArray[np.float64]
     pairs: NDArray[np.intp]
     lengths: NDArray[np.float64]
-    graph: nx.Graph | None = field(repr=False)  # None: a round left disconnected
     route: tuple[int, ...]
     candidates: int
 
@@ -444,24 +464,23 @@ class _RoadmapBuilder:
         codes = np.unique(np.concatenate([codes, *ends]))
         pairs = np.column_stack(np.divmod(codes, self.base)).astype(np.intp)
         lengths = np.hypot(*(nodes[pairs[:, 1]] - nodes[pairs[:, 0]]).T)
+        adjacency = coo_matrix((lengths, (pairs[:, 0], pairs[:, 1])), shape=(k_all, k_all))
         if not final:
-            adjacency = coo_matrix(
-                (np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(k_all, k_all)
-            )
             _, labels = connected_components(adjacency, directed=False)
             if labels[start_id] != labels[goal_id]:
-                return _Roadmap(nodes, pairs, lengths, None, (), candidates)
-        graph = nx.Graph()
-        graph.add_nodes_from((n, {"xy": (float(x), float(y))}) for n, (x, y) in enumerate(nodes))
-        graph.add_weighted_edges_from(
-            zip(pairs[:, 0].tolist(), pairs[:, 1].tolist(), lengths.tolist(), strict=True)
+                return _Roadmap(nodes, pairs, lengths, (), candidates)
+        # Step 5. Random nodes make ties between routes of equal length improbable, so the
+        # route is the one networkx's Dijkstra finds too.
+        _, previous = dijkstra(
+            adjacency.tocsr(), directed=False, indices=start_id, return_predecessors=True
         )
-        try:
-            _, route = nx.bidirectional_dijkstra(graph, start_id, goal_id, weight="weight")
-            route_t = tuple(int(n) for n in route)
-        except nx.NetworkXNoPath:
-            route_t = ()
-        return _Roadmap(nodes, pairs, lengths, graph, route_t, candidates)
+        route: list[int] = []
+        if previous[goal_id] >= 0:
+            route.append(goal_id)
+            while route[-1] != start_id:
+                route.append(int(previous[route[-1]]))
+            route.reverse()
+        return _Roadmap(nodes, pairs, lengths, tuple(route), candidates)
 
 
 # ---------------------------------------------------------------------- spline fitting
@@ -694,8 +713,10 @@ def plan(
         f"edges collision-free"
     )
     if roadmap.route:
+        pairs = map(tuple, roadmap.pairs.tolist())
+        weight = dict(zip(pairs, roadmap.lengths.tolist(), strict=True))
         route_len = float(
-            sum(roadmap.graph.edges[a, b]["weight"] for a, b in itertools.pairwise(roadmap.route))
+            sum(weight[min(a, b), max(a, b)] for a, b in itertools.pairwise(roadmap.route))
         )
         notes.append(
             f"Dijkstra route: {len(roadmap.route)} nodes, polygon length {route_len:.4f} m"
@@ -796,6 +817,7 @@ def plan(
     arrays = {
         "nodes": roadmap.nodes,
         "edge_pairs": roadmap.pairs,
+        "edge_lengths_m": roadmap.lengths,
         "control_points": fit.control_points,
         "waypoints": waypoints,
         "optimal_path": optimum.polyline() if optimum is not None else np.empty((0, 2)),
@@ -803,7 +825,6 @@ def plan(
     for arr in arrays.values():
         arr.setflags(write=False)
     return Plan(
-        graph=roadmap.graph,
         route=roadmap.route,
         length_m=length,
         optimal_length_m=optimum.length_m if optimum is not None else math.nan,

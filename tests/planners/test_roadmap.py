@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import itertools
 
+import networkx as nx
 import numpy as np
 import pytest
 from scipy.spatial import cKDTree
@@ -112,6 +113,12 @@ def test_route_is_a_graph_path_from_start_to_goal(paper_plan):
     assert route[0] == 0 and route[-1] == len(paper_plan.nodes) - 1
     for a, b in itertools.pairwise(route):
         assert paper_plan.graph.has_edge(a, b)
+    # ... and a shortest one (networkx's Dijkstra on the same graph agrees).
+    graph = paper_plan.graph
+    length = sum(graph.edges[a, b]["weight"] for a, b in itertools.pairwise(route))
+    best = nx.dijkstra_path_length(graph, route[0], route[-1])
+    assert length == pytest.approx(best, rel=1e-12)
+    assert tuple(nx.dijkstra_path(graph, route[0], route[-1])) == route
 
 
 def test_paper_mode_stores_the_route_control_points(paper_plan):
