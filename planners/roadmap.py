@@ -368,6 +368,14 @@ class _Roadmap:
     candidates: int
 
 
+def _distinct(values: NDArray[np.int64]) -> NDArray[np.int64]:
+    """``np.unique`` of a 1-D integer array (sorted, distinct) by one sort."""
+    s = np.sort(values)
+    keep = np.ones(len(s), dtype=bool)
+    keep[1:] = s[1:] != s[:-1]
+    return s[keep]
+
+
 class _RoadmapBuilder:
     """Steps 2-5 over a node set that grows between rounds, keeping what earlier rounds tested.
 
@@ -375,9 +383,11 @@ class _RoadmapBuilder:
     their ids when more are added, so the exact segment test of each pair of random nodes, and
     of the start and of the goal towards each node, is done once and looked up afterwards
     (:meth:`WorldMap.segments_free` answers each segment on its own: the same booleans as
-    testing every round's candidates afresh). A round that leaves start and goal disconnected
-    needs only that answer (connected components of the free edges); the networkx graph and
-    Dijkstra are built on the final round only, as before, so the plan is the same bit for bit.
+    testing every round's candidates afresh). Start and goal test their nodes nearest first
+    and stop once they know their k nearest visible ones. A round that leaves start and goal
+    disconnected needs only that answer (connected components of the free edges); Dijkstra
+    runs on the final round only. The roadmap is the one built from scratch on the final
+    nodes, bit for bit.
     """
 
     def __init__(
@@ -389,10 +399,10 @@ class _RoadmapBuilder:
         self.base = params.max_node_count + 2
         self.tested_codes = np.empty(0, dtype=np.int64)  # random-node pairs tested, sorted
         self.tested_free = np.empty(0, dtype=bool)
-        # Per end (start, goal): is the segment from it to random node id i free (row i - 1),
-        # and the segment from it to the other end.
-        self.end_free = [np.empty(0, dtype=bool), np.empty(0, dtype=bool)]
-        self.end_to_end: list[bool | None] = [None, None]
+        # Per end (start, goal): is the segment from it to node slot s free (1), blocked (0) or
+        # not tested yet (-1); slot i is random node id i, slot base - 1 the goal (for the
+        # start), slot 0 the start (for the goal).
+        self.end_state = [np.full(self.base, -1, dtype=np.int8) for _ in range(2)]
 
     def _pairs_free(self, codes: NDArray[np.int64], nodes: NDArray) -> NDArray[np.bool_]:
         """Segment test of the random-node pairs ``codes`` (sorted, distinct), cached."""
@@ -411,30 +421,34 @@ class _RoadmapBuilder:
             self.tested_free = np.concatenate([self.tested_free, free])[order]
         return self.tested_free[np.searchsorted(self.tested_codes, codes)]
 
-    def _end_free(self, which: int, nodes: NDArray) -> NDArray[np.bool_]:
-        """Per node id: is the segment from end ``which`` (0 start, 1 goal) to it free
-        (False at the end's own id)."""
+    def _nearest_visible(self, which: int, nodes: NDArray, k: int) -> NDArray[np.intp]:
+        """Step 4 for end ``which`` (0 start, 1 goal): its k nearest visible nodes (ids).
+
+        Nodes are tested nearest first, in batches, until k visible ones are known (the
+        answer only depends on that prefix); each test is kept for later rounds.
+        """
         k_all = len(nodes)
-        count = k_all - 2
-        end = self.start if which == 0 else self.goal
-        have = len(self.end_free[which])
-        if count > have:
-            fresh = nodes[1 + have : 1 + count]
-            ok = self.world.segments_free(np.repeat(end[None], len(fresh), 0), fresh, self.margin)
-            self.end_free[which] = np.concatenate([self.end_free[which], ok])
-        if self.end_to_end[which] is None:
-            other = self.goal if which == 0 else self.start
-            self.end_to_end[which] = bool(
-                self.world.segments_free(end[None], other[None], self.margin)[0]
+        end = 0 if which == 0 else k_all - 1
+        others = np.delete(np.arange(k_all), end)
+        order = others[np.argsort(np.hypot(*(nodes[others] - nodes[end]).T), kind="stable")]
+        slots = np.where(order == k_all - 1, self.base - 1, order)
+        state = self.end_state[which]
+        while True:
+            known = state[slots]
+            unknown = np.flatnonzero(known < 0)
+            if not len(unknown):
+                break
+            if int(np.count_nonzero(known[: unknown[0]] == 1)) >= k:
+                break
+            batch = unknown[: 2 * k]
+            state[slots[batch]] = self.world.segments_free(
+                np.repeat(nodes[end][None], len(batch), 0), nodes[order[batch]], self.margin
             )
-        flags = np.zeros(k_all, dtype=bool)
-        flags[1 : 1 + count] = self.end_free[which][:count]
-        flags[k_all - 1 if which == 0 else 0] = self.end_to_end[which]
-        return flags
+        return order[state[slots] == 1][:k]
 
     def build(self, random_nodes: NDArray, final: bool) -> _Roadmap:
-        """Steps 2-5 on ``random_nodes``; the graph and route only when start and goal are
-        connected or ``final`` (else ``graph`` is None and ``route`` empty)."""
+        """Steps 2-5 on ``random_nodes``; Dijkstra only when start and goal are connected or
+        on the ``final`` round (else ``route`` is empty)."""
         params = self.params
         nodes = np.vstack([self.start, random_nodes, self.goal])
         k_all = len(nodes)
@@ -447,7 +461,7 @@ class _RoadmapBuilder:
         j = nbr[:, 1:].reshape(-1)
         mid = (i != start_id) & (i != goal_id) & (j != start_id) & (j != goal_id)
         i, j = i[mid], j[mid]
-        codes = np.unique(np.minimum(i, j).astype(np.int64) * self.base + np.maximum(i, j))
+        codes = _distinct(np.minimum(i, j).astype(np.int64) * self.base + np.maximum(i, j))
         a, b = np.divmod(codes, self.base)
         codes = codes[a != b]
         candidates = len(codes)
@@ -455,13 +469,10 @@ class _RoadmapBuilder:
         # Step 4: start and goal try every node, nearest first, and keep their k nearest visible.
         ends = []
         for which, end in enumerate((start_id, goal_id)):
-            others = np.delete(np.arange(k_all), end)
-            order = others[np.argsort(np.hypot(*(nodes[others] - nodes[end]).T), kind="stable")]
-            candidates += len(order)
-            ok = self._end_free(which, nodes)[order]
-            near = order[ok][:k]
+            candidates += k_all - 1
+            near = self._nearest_visible(which, nodes, k)
             ends.append(np.minimum(near, end) * self.base + np.maximum(near, end))
-        codes = np.unique(np.concatenate([codes, *ends]))
+        codes = _distinct(np.concatenate([codes, *ends]))
         pairs = np.column_stack(np.divmod(codes, self.base)).astype(np.intp)
         lengths = np.hypot(*(nodes[pairs[:, 1]] - nodes[pairs[:, 0]]).T)
         adjacency = coo_matrix((lengths, (pairs[:, 0], pairs[:, 1])), shape=(k_all, k_all))
