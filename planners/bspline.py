@@ -78,7 +78,8 @@ def curvature(spline: BSpline, u: ArrayLike) -> NDArray[np.float64]:
 
 def curvature_derivative(spline: BSpline, u: ArrayLike) -> NDArray[np.float64]:
     """Derivative of the signed curvature with respect to arc length, dkappa/ds (1/m^2)."""
-    _, d1, d2, d3 = derivatives(spline, u, 3)
+    uu = np.clip(np.asarray(u, dtype=np.float64), 0.0, 1.0)
+    d1, d2, d3 = (spline(uu, nu=i) for i in (1, 2, 3))  # as derivatives() has them, without P
     sp2 = d1[..., 0] ** 2 + d1[..., 1] ** 2
     sp = np.sqrt(sp2)
     cross12 = d1[..., 0] * d2[..., 1] - d1[..., 1] * d2[..., 0]

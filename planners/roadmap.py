@@ -433,6 +433,7 @@ class _RoadmapBuilder:
         order = others[np.argsort(np.hypot(*(nodes[others] - nodes[end]).T), kind="stable")]
         slots = np.where(order == k_all - 1, self.base - 1, order)
         state = self.end_state[which]
+        size = 2 * k
         while True:
             known = state[slots]
             unknown = np.flatnonzero(known < 0)
@@ -440,10 +441,11 @@ class _RoadmapBuilder:
                 break
             if int(np.count_nonzero(known[: unknown[0]] == 1)) >= k:
                 break
-            batch = unknown[: 2 * k]
+            batch = unknown[:size]
             state[slots[batch]] = self.world.segments_free(
                 np.repeat(nodes[end][None], len(batch), 0), nodes[order[batch]], self.margin
             )
+            size *= 4  # few visible nodes (a dead end of a maze): few calls all the same
         return order[state[slots] == 1][:k]
 
     def build(self, random_nodes: NDArray, final: bool) -> _Roadmap:

@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -53,6 +54,8 @@ __all__ = [
 _TWO_PI = 2.0 * math.pi
 # Relative size below which a sharpness (1/m^2) counts as zero: the piece is an arc or a line.
 _FLAT = 1e-12
+# Piece kinds in SmoothRoute.sample (CurvePiece.evaluate's three branches).
+_CLOTHOID, _ARC, _LINE = 0, 1, 2
 
 
 @dataclass(frozen=True)
@@ -142,13 +145,63 @@ class SmoothRoute:
         s = np.clip(np.asarray(s_m, dtype=np.float64).reshape(-1), 0.0, self.length_m)
         starts = np.concatenate([[0.0], np.cumsum([p.length_m for p in self.pieces])])
         which = np.clip(np.searchsorted(starts, s, side="right") - 1, 0, len(self.pieces) - 1)
+        # CurvePiece.evaluate on every piece at once: its per-piece constants gathered per
+        # sample, then the same operations in the same order (the same numbers).
+        t = self._constants
+        s = s - starts[which]
+        k0, c = t["k0"][which], t["c"][which]
+        heading = t["th0"][which] + k0 * s + 0.5 * c * s * s
+        kappa = k0 + c * s
         pts = np.empty((len(s), 2))
-        heading = np.empty(len(s))
-        kappa = np.empty(len(s))
-        for i in np.unique(which):
-            sel = which == i
-            pts[sel], heading[sel], kappa[sel] = self.pieces[i].evaluate(s[sel] - starts[i])
+        kind = t["kind"][which]
+        sel = np.flatnonzero(kind == _CLOTHOID)
+        if len(sel):
+            w, u = which[sel], s[sel]
+            scale = t["scale"][w]
+            s_t1, c_t1 = fresnel((u + t["u0"][w]) * scale)
+            re = (c_t1 - t["c_t0"][w]) / scale
+            im = t["sgn"][w] * (s_t1 - t["s_t0"][w]) / scale
+            cos_phi, sin_phi = t["cos_phi"][w], t["sin_phi"][w]
+            pts[sel, 0] = t["x0"][w] + cos_phi * re - sin_phi * im
+            pts[sel, 1] = t["y0"][w] + sin_phi * re + cos_phi * im
+        sel = np.flatnonzero(kind == _ARC)
+        if len(sel):
+            w, h = which[sel], heading[sel]
+            pts[sel, 0] = t["x0"][w] + (np.sin(h) - t["sin_th0"][w]) / k0[sel]
+            pts[sel, 1] = t["y0"][w] - (np.cos(h) - t["cos_th0"][w]) / k0[sel]
+        sel = np.flatnonzero(kind == _LINE)
+        if len(sel):
+            w, u = which[sel], s[sel]
+            pts[sel, 0] = t["x0"][w] + u * t["cos_th0"][w]
+            pts[sel, 1] = t["y0"][w] + u * t["sin_th0"][w]
         return pts, heading, kappa
+
+    @cached_property
+    def _constants(self) -> dict[str, NDArray]:
+        """Per piece, the constants :meth:`CurvePiece.evaluate` works out (same arithmetic)."""
+        rows = []
+        for p in self.pieces:
+            k0, c, th0 = p.curvature0_1pm, p.sharpness_1pm2, p.heading0_rad
+            row = {"x0": p.x0_m, "y0": p.y0_m, "th0": th0, "k0": k0, "c": c}
+            row.update(dict.fromkeys(("scale", "u0", "sgn", "cos_phi", "sin_phi"), 0.0))
+            row["sin_th0"], row["cos_th0"] = math.sin(th0), math.cos(th0)
+            if abs(c) * max(p.length_m, 1.0) ** 2 > _FLAT:
+                a = abs(c)
+                phi = th0 - k0 * k0 / (2.0 * c)
+                row.update(
+                    kind=_CLOTHOID,
+                    sgn=1.0 if c > 0.0 else -1.0,
+                    scale=math.sqrt(a / math.pi),
+                    u0=k0 / c,
+                    cos_phi=math.cos(phi),
+                    sin_phi=math.sin(phi),
+                )
+            else:
+                row["kind"] = _ARC if abs(k0) > _FLAT else _LINE
+            rows.append(row)
+        out = {key: np.array([r[key] for r in rows]) for key in rows[0]}
+        out["s_t0"], out["c_t0"] = fresnel(out["u0"] * out["scale"])
+        return out
 
     def dense(self, step_m: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Arc lengths (M,) evenly spaced at most ``step_m`` apart, ends included, and the

@@ -370,8 +370,7 @@ class WorldMap:
             )
             si, bi = np.nonzero(near)
             if len(si):
-                d = _segment_box_distance(a[si], b[si], bx[bi])
-                np.minimum.at(out, si, d)
+                _min_into(out, si, _segment_box_distance(a[si], b[si], bx[bi]))
         if len(self._circles):
             c = self._circles
             near = (
@@ -382,8 +381,7 @@ class WorldMap:
             )
             si, ci = np.nonzero(near)
             if len(si):
-                d = _point_segment_distance(c[ci, :2], a[si], b[si]) - c[ci, 2]
-                np.minimum.at(out, si, d)
+                _min_into(out, si, _point_segment_distance(c[ci, :2], a[si], b[si]) - c[ci, 2])
         return out
 
     def segments_free(
@@ -585,13 +583,29 @@ def _flat_lists(
     return cols.astype(np.intp), offset, count
 
 
+def _min_into(out: NDArray[np.float64], rows: NDArray[np.intp], values: NDArray) -> None:
+    """``np.minimum.at(out, rows, values)`` for ``rows`` sorted (as ``np.nonzero`` gives
+    them): one ``minimum.reduceat`` per run of equal rows."""
+    firsts = np.flatnonzero(np.concatenate(([True], rows[1:] != rows[:-1])))
+    at = rows[firsts]
+    out[at] = np.minimum(out[at], np.minimum.reduceat(values, firsts))
+
+
 def _point_segment_distance(
     p: NDArray[np.float64], a: NDArray[np.float64], b: NDArray[np.float64]
 ) -> NDArray[np.float64]:
     """Distance from points p[i] to segments a[i]-b[i] (all (S, 2))."""
     d = b - a
     dd = np.einsum("ij,ij->i", d, d)
-    t = np.einsum("ij,ij->i", p - a, d) / np.where(dd > 0.0, dd, 1.0)
+    return _point_segment_distance_d(p, a, d, np.where(dd > 0.0, dd, 1.0))
+
+
+def _point_segment_distance_d(
+    p: NDArray[np.float64], a: NDArray[np.float64], d: NDArray[np.float64], dd: NDArray
+) -> NDArray[np.float64]:
+    """:func:`_point_segment_distance` given ``d = b - a`` and its squared length ``dd``
+    (1 where it is 0), so that several points share them."""
+    t = np.einsum("ij,ij->i", p - a, d) / dd
     t = np.clip(t, 0.0, 1.0)
     q = a + t[:, None] * d - p
     return np.hypot(q[:, 0], q[:, 1])
@@ -660,12 +674,14 @@ def _segment_box_distance(
         return np.hypot(dx, dy)
 
     d = b - a
+    dd = np.einsum("ij,ij->i", d, d)
+    dd = np.where(dd > 0.0, dd, 1.0)
     dist = np.minimum(point_box(a), point_box(b))
     side_min = np.full(len(a), np.inf)
     side_max = np.full(len(a), -np.inf)
     for cx, cy in ((x0, y0), (x1, y0), (x1, y1), (x0, y1)):
         corner = np.column_stack([cx, cy])
-        dist = np.minimum(dist, _point_segment_distance(corner, a, b))
+        dist = np.minimum(dist, _point_segment_distance_d(corner, a, d, dd))
         side = d[:, 0] * (cy - a[:, 1]) - d[:, 1] * (cx - a[:, 0])
         side_min = np.minimum(side_min, side)
         side_max = np.maximum(side_max, side)

@@ -21,6 +21,7 @@ from planners.world import Box, WorldMap
 
 SHARPNESS = 100.0  # 1/m^2
 RADIUS = 0.2  # m
+DEFAULT_MARGIN = PlannerParams().margin_m
 
 
 def _path(start, goal, arcs) -> TangentPath:
@@ -124,6 +125,26 @@ def test_s_bend_between_two_circles_has_the_known_length_and_curvature_profile()
     _, pts = route.dense(0.0005)
     for centre in (a, b):
         assert np.hypot(*(pts - centre).T).min() >= RADIUS - 1e-12
+
+
+def test_route_samples_are_each_pieces_own_evaluation_bit_for_bit():
+    # SmoothRoute.sample evaluates all pieces in one array pass; it must give the numbers each
+    # piece's evaluate gives (lines, arcs, clothoids both ways, every piece boundary).
+    case = grid_maze(np.random.default_rng(0))
+    optimum = tangent_path(case.world, case.start_xy, case.goal_xy, DEFAULT_MARGIN)
+    route = smooth_corners(optimum, 187.5, 0.01)
+    assert route is not None
+    kinds = {(p.sharpness_1pm2 != 0.0, p.curvature0_1pm != 0.0) for p in route.pieces}
+    assert kinds >= {(False, False), (False, True), (True, False), (True, True)}
+    starts = np.concatenate([[0.0], np.cumsum([p.length_m for p in route.pieces])])
+    s = np.sort(np.concatenate([np.linspace(0.0, route.length_m, 5001), starts]))
+    pts, heading, kappa = route.sample(s)
+    which = np.clip(np.searchsorted(starts, s, side="right") - 1, 0, len(route.pieces) - 1)
+    for i, piece in enumerate(route.pieces):
+        sel = which == i
+        own = piece.evaluate(s[sel] - starts[i])
+        for got, expected in zip((pts[sel], heading[sel], kappa[sel]), own, strict=True):
+            np.testing.assert_array_equal(got, expected)
 
 
 def test_a_small_turn_becomes_a_clothoid_pair_peaking_at_sqrt_c_turn():
