@@ -404,49 +404,45 @@ class _RoadmapBuilder:
         # start), slot 0 the start (for the goal).
         self.end_state = [np.full(self.base, -1, dtype=np.int8) for _ in range(2)]
 
-    def _pairs_free(self, codes: NDArray[np.int64], nodes: NDArray) -> NDArray[np.bool_]:
-        """Segment test of the random-node pairs ``codes`` (sorted, distinct), cached."""
+    def _untested_pairs(self, codes: NDArray[np.int64]) -> NDArray[np.int64]:
+        """The random-node pairs of ``codes`` (sorted, distinct) not tested yet."""
         tested = self.tested_codes
-        if len(tested):
-            known = tested[np.minimum(np.searchsorted(tested, codes), len(tested) - 1)] == codes
-            new = codes[~known]
-        else:
-            new = codes
-        if len(new):
-            a, b = np.divmod(new, self.base)
-            free = self.world.segments_free(nodes[a], nodes[b], self.margin)
-            merged = np.concatenate([self.tested_codes, new])
-            order = np.argsort(merged, kind="stable")
-            self.tested_codes = merged[order]
-            self.tested_free = np.concatenate([self.tested_free, free])[order]
-        return self.tested_free[np.searchsorted(self.tested_codes, codes)]
+        if not len(tested):
+            return codes
+        return codes[tested[np.minimum(np.searchsorted(tested, codes), len(tested) - 1)] != codes]
 
-    def _nearest_visible(self, which: int, nodes: NDArray, k: int) -> NDArray[np.intp]:
-        """Step 4 for end ``which`` (0 start, 1 goal): its k nearest visible nodes (ids).
+    def _keep_pairs(self, new: NDArray[np.int64], free: NDArray[np.bool_]) -> None:
+        merged = np.concatenate([self.tested_codes, new])
+        order = np.argsort(merged, kind="stable")
+        self.tested_codes = merged[order]
+        self.tested_free = np.concatenate([self.tested_free, free])[order]
 
-        Nodes are tested nearest first, in batches, until k visible ones are known (the
-        answer only depends on that prefix); each test is kept for later rounds.
-        """
+    def _end_order(self, which: int, nodes: NDArray) -> tuple[NDArray, NDArray]:
+        """End ``which``'s (0 start, 1 goal) other node ids nearest first, and their slots."""
         k_all = len(nodes)
         end = 0 if which == 0 else k_all - 1
         others = np.delete(np.arange(k_all), end)
         order = others[np.argsort(np.hypot(*(nodes[others] - nodes[end]).T), kind="stable")]
-        slots = np.where(order == k_all - 1, self.base - 1, order)
-        state = self.end_state[which]
-        size = 2 * k
-        while True:
-            known = state[slots]
-            unknown = np.flatnonzero(known < 0)
-            if not len(unknown):
-                break
-            if int(np.count_nonzero(known[: unknown[0]] == 1)) >= k:
-                break
-            batch = unknown[:size]
-            state[slots[batch]] = self.world.segments_free(
-                np.repeat(nodes[end][None], len(batch), 0), nodes[order[batch]], self.margin
-            )
-            size *= 4  # few visible nodes (a dead end of a maze): few calls all the same
-        return order[state[slots] == 1][:k]
+        return order, np.where(order == k_all - 1, self.base - 1, order)
+
+    def _undecided(self, which: int, slots: NDArray, k: int) -> NDArray[np.intp]:
+        """Positions in ``slots`` not tested yet, or none when the k nearest visible are
+        known (they come before the first untested one)."""
+        known = self.end_state[which][slots]
+        unknown = np.flatnonzero(known < 0)
+        if len(unknown) and int(np.count_nonzero(known[: unknown[0]] == 1)) < k:
+            return unknown
+        return unknown[:0]
+
+    def _test(self, segments: list[tuple[NDArray, NDArray]]) -> list[NDArray[np.bool_]]:
+        """One exact segment test for several batches of segments (a[i], b[i])."""
+        sizes = [len(a) for a, _ in segments]
+        if not sum(sizes):
+            return [np.zeros(0, dtype=bool) for _ in sizes]
+        free = self.world.segments_free(
+            np.vstack([a for a, _ in segments]), np.vstack([b for _, b in segments]), self.margin
+        )
+        return np.split(free, np.cumsum(sizes)[:-1])
 
     def build(self, random_nodes: NDArray, final: bool) -> _Roadmap:
         """Steps 2-5 on ``random_nodes``; Dijkstra only when start and goal are connected or
@@ -467,12 +463,39 @@ class _RoadmapBuilder:
         a, b = np.divmod(codes, self.base)
         codes = codes[a != b]
         candidates = len(codes)
-        codes = codes[self._pairs_free(codes, nodes)]
-        # Step 4: start and goal try every node, nearest first, and keep their k nearest visible.
+        # The untested candidate pairs and each end's first batch of nodes (nearest first,
+        # until its k nearest visible are known) in one segment test.
+        new = self._untested_pairs(codes)
+        ends_xy = (self.start, self.goal)
+        orders = [self._end_order(which, nodes) for which in (0, 1)]
+        batches = [self._undecided(which, slots, k)[: 2 * k] for which, (_, slots) in
+                   enumerate(orders)]  # fmt: skip
+        a, b = np.divmod(new, self.base)
+        results = self._test(
+            [(nodes[a], nodes[b])]
+            + [
+                (np.repeat(ends_xy[which][None], len(batch), 0), nodes[order[batch]])
+                for which, ((order, _), batch) in enumerate(zip(orders, batches, strict=True))
+            ]
+        )
+        if len(new):
+            self._keep_pairs(new, results[0])
+        codes = codes[self.tested_free[np.searchsorted(self.tested_codes, codes)]]
+        # Step 4: start and goal keep their k nearest visible nodes.
         ends = []
         for which, end in enumerate((start_id, goal_id)):
             candidates += k_all - 1
-            near = self._nearest_visible(which, nodes, k)
+            order, slots = orders[which]
+            state = self.end_state[which]
+            state[slots[batches[which]]] = results[1 + which]
+            size = 8 * k
+            while len(batch := self._undecided(which, slots, k)[:size]):
+                (free,) = self._test(
+                    [(np.repeat(ends_xy[which][None], len(batch), 0), nodes[order[batch]])]
+                )
+                state[slots[batch]] = free
+                size *= 4  # few visible nodes (a dead end of a maze): few calls all the same
+            near = order[state[slots] == 1][:k]
             ends.append(np.minimum(near, end) * self.base + np.maximum(near, end))
         codes = _distinct(np.concatenate([codes, *ends]))
         pairs = np.column_stack(np.divmod(codes, self.base)).astype(np.intp)

@@ -11,7 +11,7 @@ its corner discs) and arcs of the discs, so this module builds the exact *tangen
   one node per travel direction (counter-clockwise / clockwise) along the disc;
 - edges: tangent segments, and arcs between consecutive tangent points on a disc travelled in
   the node's direction; both kept only when collision-free;
-- networkx Dijkstra on edge lengths.
+- Dijkstra on edge lengths (networkx's bidirectional search, on plain dicts).
 
 Why exact tangents rather than polygons: a polygon inscribed in the arcs would give a lower bound
 that is too low, a circumscribed one an "optimum" longer than some feasible paths; tangents give
@@ -22,11 +22,11 @@ valid lower bound for any path whose clearance is at least ``margin_m``.
 
 from __future__ import annotations
 
+import heapq
 import itertools
 import math
 from dataclasses import dataclass
 
-import networkx as nx
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -297,9 +297,9 @@ def tangent_path(
     fwd_u, fwd_v = node_id(0, ip, o_p), node_id(1, iq, o_q)
     bwd_u, bwd_v = node_id(1, iq, -o_q), node_id(0, ip, -o_p)
 
-    graph = nx.DiGraph()
-    graph.add_weighted_edges_from(zip(fwd_u.tolist(), fwd_v.tolist(), length.tolist(), strict=True))
-    graph.add_weighted_edges_from(zip(bwd_u.tolist(), bwd_v.tolist(), length.tolist(), strict=True))
+    graph = _Digraph()
+    graph.add(fwd_u.tolist(), fwd_v.tolist(), length.tolist())
+    graph.add(bwd_u.tolist(), bwd_v.tolist(), length.tolist())
 
     # Per-node geometry for arcs and path reconstruction.
     on_disc = np.concatenate([ip, iq])
@@ -314,40 +314,36 @@ def tangent_path(
     ids_pos = 2 + 4 * segs + 2 * ends
     ids_neg = ids_pos + 1
     node_xy = {}
-    for k in range(len(pts)):
-        node_xy[int(ids_pos[k])] = (int(on_disc[k]), float(theta[k]), 1.0)
-        node_xy[int(ids_neg[k])] = (int(on_disc[k]), float(theta[k]), -1.0)
+    for pos, neg, disc, th in zip(
+        ids_pos.tolist(), ids_neg.tolist(), on_disc.tolist(), theta.tolist(), strict=True
+    ):
+        node_xy[pos] = (disc, th, 1.0)
+        node_xy[neg] = (disc, th, -1.0)
 
-    arc_a, arc_b, arc_len, arc_disc, arc_rel0, arc_drel = [], [], [], [], [], []
+    # Arcs between consecutive tangent points of each disc (by angle from the sector start),
+    # and on a full circle from the last back to the first; per disc in disc order, the
+    # consecutive ones first.
     order = np.lexsort((rel, on_disc))
     on_sorted = on_disc[order]
-    bounds = np.flatnonzero(np.diff(on_sorted)) + 1
-    for grp in np.split(order, bounds):
-        if len(grp) < 2:
-            continue
-        disc = int(on_disc[grp[0]])
-        full = w[disc] >= _TWO_PI
-        rr = rel[grp]
-        nxt = np.arange(1, len(grp))
-        cur = np.arange(0, len(grp) - 1)
-        drel = rr[nxt] - rr[cur]
-        if full:
-            cur = np.append(cur, len(grp) - 1)
-            nxt = np.append(nxt, 0)
-            drel = np.append(drel, rr[0] + _TWO_PI - rr[-1])
-        arc_a.append(grp[cur])
-        arc_b.append(grp[nxt])
-        arc_len.append(r[disc] * drel)
-        arc_disc.append(np.full(len(cur), disc))
-        arc_rel0.append(rr[cur])
-        arc_drel.append(drel)
-    if arc_a:
-        a_idx = np.concatenate(arc_a)
-        b_idx = np.concatenate(arc_b)
-        alen = np.concatenate(arc_len)
-        adisc = np.concatenate(arc_disc)
-        arel0 = np.concatenate(arc_rel0)
-        adrel = np.concatenate(arc_drel)
+    rr = rel[order]
+    same = on_sorted[1:] == on_sorted[:-1]  # pair (i, i + 1) of the sorted points on one disc
+    cur = np.flatnonzero(same)
+    last = np.flatnonzero(np.append(~same, True))  # each disc's last sorted point
+    first = np.concatenate(([0], last[:-1] + 1))
+    wrap = (last > first) & (w[on_sorted[last]] >= _TWO_PI) if len(order) else last[:0] > 0
+    keys = np.concatenate([cur, last[wrap]])
+    arc_from = np.concatenate([cur, last[wrap]])
+    arc_to = np.concatenate([cur + 1, first[wrap]])
+    drel_all = np.concatenate([rr[cur + 1] - rr[cur], rr[first[wrap]] + _TWO_PI - rr[last[wrap]]])
+    arrange = np.argsort(keys, kind="stable")
+    arc_from, arc_to, drel_all = arc_from[arrange], arc_to[arrange], drel_all[arrange]
+    if len(arc_from):
+        a_idx = order[arc_from]
+        b_idx = order[arc_to]
+        adisc = on_sorted[arc_from]
+        alen = r[adisc] * drel_all
+        arel0 = rr[arc_from]
+        adrel = drel_all
         # Collision check of arc interiors by sampling (the ends are tangent points, already
         # checked); a missed sliver can only shorten the optimum, never lengthen it.
         n_s = np.maximum(np.ceil(alen / _ARC_CHECK_STEP_M).astype(np.intp), 1) + 1
@@ -364,19 +360,13 @@ def tangent_path(
         arc_ok[which[bad]] = False
         a_idx, b_idx, alen = a_idx[arc_ok], b_idx[arc_ok], alen[arc_ok]
         # Counter-clockwise: a -> b on the "+" nodes; clockwise: b -> a on the "-" nodes.
-        graph.add_weighted_edges_from(
-            zip(ids_pos[a_idx].tolist(), ids_pos[b_idx].tolist(), alen.tolist(), strict=True)
-        )
-        graph.add_weighted_edges_from(
-            zip(ids_neg[b_idx].tolist(), ids_neg[a_idx].tolist(), alen.tolist(), strict=True)
-        )
+        graph.add(ids_pos[a_idx].tolist(), ids_pos[b_idx].tolist(), alen.tolist())
+        graph.add(ids_neg[b_idx].tolist(), ids_neg[a_idx].tolist(), alen.tolist())
 
-    if 0 not in graph or 1 not in graph:
+    found = graph.bidirectional_dijkstra(0, 1)
+    if found is None:
         raise NoPathError(_no_path_message(margin_m))
-    try:
-        total, route = nx.bidirectional_dijkstra(graph, 0, 1, weight="weight")
-    except nx.NetworkXNoPath:
-        raise NoPathError(_no_path_message(margin_m)) from None
+    total, route = found
 
     def xy_of(node: int) -> NDArray[np.float64]:
         if node == 0:
@@ -420,6 +410,86 @@ def tangent_path(
             if np.hypot(*(b - a)) > 1e-12:
                 pieces.append(("line", a.copy(), b.copy()))
     return TangentPath(float(total), tuple(pieces), start, goal)
+
+
+class _Digraph:
+    """Weighted directed graph as plain dicts, with networkx's bidirectional Dijkstra.
+
+    Hand-written because building a networkx DiGraph of the tangent graph's thousands of edges
+    costs more than searching it, and scipy's Dijkstra sums a path's length in another order
+    (the last bits of the optimum's length would change, and a near-tie between two routes
+    could resolve the other way). The search is networkx 3.6's ``bidirectional_dijkstra``
+    step for step, on the same neighbour order (edges in insertion order; adding an edge again
+    updates its weight in place), so it returns the same route and the same float total.
+    """
+
+    def __init__(self) -> None:
+        self.succ: dict[int, dict[int, float]] = {}
+        self.pred: dict[int, dict[int, float]] = {}
+
+    def add(self, u: list[int], v: list[int], w: list[float]) -> None:
+        """Add the edges u[i] -> v[i] of weight w[i] (m)."""
+        succ, pred = self.succ, self.pred
+        for a, b, weight in zip(u, v, w, strict=True):
+            if a not in succ:
+                succ[a], pred[a] = {}, {}
+            if b not in succ:
+                succ[b], pred[b] = {}, {}
+            succ[a][b] = weight
+            pred[b][a] = weight
+
+    def bidirectional_dijkstra(self, source: int, target: int) -> tuple[float, list[int]] | None:
+        """Length and node list of a shortest path, or None when there is none (or an end is
+        not a node)."""
+        if source not in self.succ or target not in self.succ:
+            return None
+        if source == target:
+            return 0.0, [source]
+        dists: list[dict[int, float]] = [{}, {}]
+        preds: list[dict[int, int | None]] = [{source: None}, {target: None}]
+        fringe: list[list] = [[], []]
+        seen: list[dict[int, float]] = [{source: 0}, {target: 0}]
+        c = itertools.count()
+        heapq.heappush(fringe[0], (0, next(c), source))
+        heapq.heappush(fringe[1], (0, next(c), target))
+        neighbors = [self.succ, self.pred]
+        finaldist = None
+        meetnode = None
+        direction = 1
+        while fringe[0] and fringe[1]:
+            direction = 1 - direction
+            dist, _, v = heapq.heappop(fringe[direction])
+            if v in dists[direction]:
+                continue
+            dists[direction][v] = dist
+            if v in dists[1 - direction]:
+                return finaldist, self._path(preds, meetnode)
+            for w, cost in neighbors[direction][v].items():
+                vw_length = dist + cost
+                if w in dists[direction]:
+                    continue  # non-negative weights: never shorter
+                if w not in seen[direction] or vw_length < seen[direction][w]:
+                    seen[direction][w] = vw_length
+                    heapq.heappush(fringe[direction], (vw_length, next(c), w))
+                    preds[direction][w] = v
+                    if w in seen[1 - direction]:
+                        finaldist_w = vw_length + seen[1 - direction][w]
+                        if finaldist is None or finaldist > finaldist_w:
+                            finaldist, meetnode = finaldist_w, w
+        return None
+
+    @staticmethod
+    def _path(preds: list[dict], meet: int) -> list[int]:
+        forward, node = [], meet
+        while node is not None:
+            forward.append(node)
+            node = preds[0][node]
+        forward.reverse()
+        node = preds[1][meet]
+        while node is not None:
+            forward.append(node)
+            node = preds[1][node]
+        return forward
 
 
 def _no_path_message(margin_m: float) -> str:

@@ -175,3 +175,38 @@ def test_start_exactly_on_a_rounded_corner():
     length, poly = shortest_path(world, start, goal, r)
     assert length == pytest.approx(expected, rel=1e-9)
     assert world.clearance(world.densify(poly, 0.001)).min() >= r - 1e-3
+
+
+def test_dijkstra_on_plain_dicts_is_networkx_step_for_step():
+    # The tangent graph's search (planners.visibility._Digraph) replicates networkx's
+    # bidirectional Dijkstra so that the optimum keeps its route and float length: on random
+    # directed graphs with float weights, repeated edges and unreachable goals, both return
+    # the same node list and the same float total (or both find no path).
+    import networkx as nx
+
+    from planners.visibility import _Digraph
+
+    rng = np.random.default_rng(4)
+    for trial in range(200):
+        n = int(rng.integers(2, 60))
+        m = int(rng.integers(0, 4 * n))
+        u = rng.integers(0, n, m).tolist()
+        v = rng.integers(0, n, m).tolist()
+        w = rng.uniform(0.0, 1.0, m)
+        w[rng.random(m) < 0.1] = 0.0  # zero-length links, as at a start on a disc
+        if trial % 4 == 0:
+            w = np.round(w, 1)  # equal-length routes
+        ours, theirs = _Digraph(), nx.DiGraph()
+        ours.add(u, v, w.tolist())
+        theirs.add_weighted_edges_from(zip(u, v, w.tolist(), strict=True))
+        try:
+            expected = nx.bidirectional_dijkstra(theirs, 0, 1, weight="weight")
+        except (nx.NetworkXNoPath, nx.NodeNotFound):
+            expected = None
+        got = ours.bidirectional_dijkstra(0, 1)
+        if expected is None:
+            assert got is None
+        else:
+            assert got is not None
+            assert got[1] == expected[1]
+            assert got[0] == expected[0] and type(got[0]) is type(expected[0])
