@@ -597,15 +597,7 @@ def _point_segment_distance(
     """Distance from points p[i] to segments a[i]-b[i] (all (S, 2))."""
     d = b - a
     dd = np.einsum("ij,ij->i", d, d)
-    return _point_segment_distance_d(p, a, d, np.where(dd > 0.0, dd, 1.0))
-
-
-def _point_segment_distance_d(
-    p: NDArray[np.float64], a: NDArray[np.float64], d: NDArray[np.float64], dd: NDArray
-) -> NDArray[np.float64]:
-    """:func:`_point_segment_distance` given ``d = b - a`` and its squared length ``dd``
-    (1 where it is 0), so that several points share them."""
-    t = np.einsum("ij,ij->i", p - a, d) / dd
+    t = np.einsum("ij,ij->i", p - a, d) / np.where(dd > 0.0, dd, 1.0)
     t = np.clip(t, 0.0, 1.0)
     q = a + t[:, None] * d - p
     return np.hypot(q[:, 0], q[:, 1])
@@ -662,6 +654,10 @@ def distance_to_polyline(points_xy: ArrayLike, polyline_xy: ArrayLike) -> NDArra
     return out
 
 
+_CORNER_X = np.array([0, 2, 2, 0])
+_CORNER_Y = np.array([1, 1, 3, 3])
+
+
 def _segment_box_distance(
     a: NDArray[np.float64], b: NDArray[np.float64], box: NDArray[np.float64]
 ) -> NDArray[np.float64]:
@@ -674,17 +670,20 @@ def _segment_box_distance(
         return np.hypot(dx, dy)
 
     d = b - a
-    dd = np.einsum("ij,ij->i", d, d)
+    d0, d1 = d[:, 0, None], d[:, 1, None]
+    a0, a1 = a[:, 0, None], a[:, 1, None]
+    # The four corners (x0, y0), (x1, y0), (x1, y1), (x0, y1) at once, with
+    # _point_segment_distance's arithmetic (its two-term dot products spelled out: the same
+    # numbers as einsum's).
+    cx, cy = box[:, _CORNER_X], box[:, _CORNER_Y]
+    dd = d0[:, 0] * d0[:, 0] + d1[:, 0] * d1[:, 0]
     dd = np.where(dd > 0.0, dd, 1.0)
-    dist = np.minimum(point_box(a), point_box(b))
-    side_min = np.full(len(a), np.inf)
-    side_max = np.full(len(a), -np.inf)
-    for cx, cy in ((x0, y0), (x1, y0), (x1, y1), (x0, y1)):
-        corner = np.column_stack([cx, cy])
-        dist = np.minimum(dist, _point_segment_distance_d(corner, a, d, dd))
-        side = d[:, 0] * (cy - a[:, 1]) - d[:, 1] * (cx - a[:, 0])
-        side_min = np.minimum(side_min, side)
-        side_max = np.maximum(side_max, side)
+    px, py = cx - a0, cy - a1
+    t = np.clip((px * d0 + py * d1) / dd[:, None], 0.0, 1.0)
+    corners = np.hypot(a0 + t * d0 - cx, a1 + t * d1 - cy).min(axis=1)
+    dist = np.minimum(np.minimum(point_box(a), point_box(b)), corners)
+    side = d0 * py - d1 * px
+    side_min, side_max = side.min(axis=1), side.max(axis=1)
     overlap = (
         (np.minimum(a[:, 0], b[:, 0]) <= x1)
         & (np.maximum(a[:, 0], b[:, 0]) >= x0)

@@ -191,3 +191,55 @@ def test_clearance_of_many_points_is_the_same_number_as_against_every_obstacle()
         p[17] = (-0.01, 1.0)  # one outside the arena: measured against everything
         every = np.minimum(world.wall_clearance(p), world.obstacle_clearance(p))
         np.testing.assert_array_equal(world.clearance(p), every)
+
+
+def _segment_box_reference(a, b, box):
+    """Segment-to-box distance spelled one corner at a time (0 where they meet)."""
+
+    def point_segment(p, a, b):
+        d = b - a
+        dd = np.einsum("ij,ij->i", d, d)
+        t = np.clip(np.einsum("ij,ij->i", p - a, d) / np.where(dd > 0.0, dd, 1.0), 0.0, 1.0)
+        q = a + t[:, None] * d - p
+        return np.hypot(q[:, 0], q[:, 1])
+
+    x0, y0, x1, y1 = box.T
+
+    def point_box(p):
+        dx = np.maximum(np.maximum(x0 - p[:, 0], p[:, 0] - x1), 0.0)
+        dy = np.maximum(np.maximum(y0 - p[:, 1], p[:, 1] - y1), 0.0)
+        return np.hypot(dx, dy)
+
+    d = b - a
+    dist = np.minimum(point_box(a), point_box(b))
+    sides = []
+    for cx, cy in ((x0, y0), (x1, y0), (x1, y1), (x0, y1)):
+        dist = np.minimum(dist, point_segment(np.column_stack([cx, cy]), a, b))
+        sides.append(d[:, 0] * (cy - a[:, 1]) - d[:, 1] * (cx - a[:, 0]))
+    sides = np.array(sides)
+    overlap = (
+        (np.minimum(a[:, 0], b[:, 0]) <= x1)
+        & (np.maximum(a[:, 0], b[:, 0]) >= x0)
+        & (np.minimum(a[:, 1], b[:, 1]) <= y1)
+        & (np.maximum(a[:, 1], b[:, 1]) >= y0)
+    )
+    return np.where(overlap & (sides.min(0) <= 0.0) & (sides.max(0) >= 0.0), 0.0, dist)
+
+
+def test_segment_clearance_is_the_corner_by_corner_distance_bit_for_bit():
+    # segments_clearance works out the four corners of every box at once; the numbers must
+    # be those of the corner-by-corner formula, minimised over the boxes and the walls.
+    rng = np.random.default_rng(5)
+    boxes = []
+    for _ in range(12):
+        x, y = rng.uniform(0.2, 3.0, 2)
+        w, h = rng.uniform(0.02, 0.7, 2)
+        boxes.append(Box(x, y, x + w, y + h))
+    world = WorldMap(4.0, 4.0, tuple(boxes))
+    a = rng.uniform(0.0, 4.0, (4000, 2))
+    b = np.where(rng.random((4000, 1)) < 0.2, a, a + rng.normal(0.0, 0.6, (4000, 2)))
+    b[:50] = np.round(b[:50], 1)  # on faces and corners
+    box = np.array([[o.x_min_m, o.y_min_m, o.x_max_m, o.y_max_m] for o in boxes])
+    per_box = np.array([_segment_box_reference(a, b, np.repeat(bx[None], len(a), 0)) for bx in box])
+    walls = np.minimum(world.wall_clearance(a), world.wall_clearance(b))
+    np.testing.assert_array_equal(world.segments_clearance(a, b), np.minimum(walls, per_box.min(0)))
