@@ -48,9 +48,10 @@ and it is checked again, up to ``max_repairs`` times.
 
 from __future__ import annotations
 
+import copy
 import itertools
 import math
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, field, fields, replace
 from functools import cached_property
 
 import networkx as nx
@@ -231,13 +232,10 @@ class RoadmapEdge:
 class Plan:
     """The result of :func:`plan`.
 
+    The roadmap (``nodes``, ``edge_pairs``, ``edge_lengths_m``, ``route``, ``edges``,
+    ``graph``) is built on first access where the route did not need it (see :func:`plan`).
+
     Attributes:
-        nodes: (K, 2) roadmap nodes (m); row 0 is the start, row K-1 the goal.
-        edge_pairs: (E, 2) node ids of the roadmap edges, rows sorted (``edges`` and ``graph``
-            build on access from these).
-        edge_lengths_m: (E,) their lengths (m).
-        route: Dijkstra route as node ids from 0 (start) to K-1 (goal); empty if the roadmap
-            never connected them (possible only with ``shortcut=True``, see ``notes``).
         control_points: (N, 2) control points of the final clamped cubic B-spline (step 6).
         waypoints: (M, 2) the collision-free polyline the control points were placed along.
         length_m: length of the final spline (m).
@@ -255,10 +253,6 @@ class Plan:
         start_xy, goal_xy: end points (m).
     """
 
-    nodes: NDArray[np.float64]
-    edge_pairs: NDArray[np.intp]
-    edge_lengths_m: NDArray[np.float64]
-    route: tuple[int, ...]
     control_points: NDArray[np.float64]
     waypoints: NDArray[np.float64]
     length_m: float
@@ -272,6 +266,28 @@ class Plan:
     params: PlannerParams
     start_xy: NDArray[np.float64]
     goal_xy: NDArray[np.float64]
+    _roadmap: _LazyRoadmap = field(repr=False)
+
+    @property
+    def nodes(self) -> NDArray[np.float64]:
+        """(K, 2) roadmap nodes (m); row 0 is the start, row K-1 the goal."""
+        return self._roadmap.get().nodes
+
+    @property
+    def edge_pairs(self) -> NDArray[np.intp]:
+        """(E, 2) node ids of the roadmap edges, rows sorted."""
+        return self._roadmap.get().pairs
+
+    @property
+    def edge_lengths_m(self) -> NDArray[np.float64]:
+        """(E,) lengths of the roadmap edges (m)."""
+        return self._roadmap.get().lengths
+
+    @property
+    def route(self) -> tuple[int, ...]:
+        """Dijkstra route as node ids from 0 (start) to K-1 (goal); empty if the roadmap
+        never connected them (possible only with ``shortcut=True``)."""
+        return self._roadmap.get().route
 
     @cached_property
     def edges(self) -> tuple[RoadmapEdge, ...]:
@@ -519,6 +535,69 @@ class _RoadmapBuilder:
         return _Roadmap(nodes, pairs, lengths, tuple(route), candidates)
 
 
+def _grow_roadmap(
+    world: WorldMap,
+    start: NDArray,
+    goal: NDArray,
+    params: PlannerParams,
+    rng: np.random.Generator,
+    notes: list[str],
+) -> _Roadmap:
+    """Steps 1-5, with the node count doubled while start and goal stay disconnected."""
+    margin = params.margin_m
+    count = params.node_count
+    random_nodes = _sample_free(world, count, margin, rng)
+    builder = _RoadmapBuilder(world, start, goal, params)
+    while True:
+        roadmap = builder.build(random_nodes, final=count >= params.max_node_count)
+        if roadmap.route or count >= params.max_node_count:
+            break
+        new_count = min(2 * count, params.max_node_count)
+        notes.append(
+            f"roadmap with {count} random nodes left start and goal disconnected; "
+            f"raised node count to {new_count}"
+        )
+        random_nodes = np.vstack(
+            [random_nodes, _sample_free(world, new_count - count, margin, rng)]
+        )
+        count = new_count
+    notes.append(
+        f"roadmap: {count} random nodes, {len(roadmap.pairs)} of {roadmap.candidates} candidate "
+        f"edges collision-free"
+    )
+    if roadmap.route:
+        pairs = map(tuple, roadmap.pairs.tolist())
+        weight = dict(zip(pairs, roadmap.lengths.tolist(), strict=True))
+        route_len = float(
+            sum(weight[min(a, b), max(a, b)] for a, b in itertools.pairwise(roadmap.route))
+        )
+        notes.append(
+            f"Dijkstra route: {len(roadmap.route)} nodes, polygon length {route_len:.4f} m"
+        )
+    for arr in (roadmap.nodes, roadmap.pairs, roadmap.lengths):
+        arr.setflags(write=False)
+    return roadmap
+
+
+class _LazyRoadmap:
+    """A plan's roadmap: built already, or built on first :meth:`get` from a copy of the
+    random generator's state at the call (the same nodes as building it then)."""
+
+    def __init__(
+        self,
+        built: _Roadmap | None = None,
+        recipe: tuple[WorldMap, NDArray, NDArray, PlannerParams, np.random.Generator] | None = None,
+    ) -> None:
+        self._built, self._recipe = built, recipe
+
+    def get(self) -> _Roadmap:
+        if self._built is None:
+            world, start, goal, params, rng = self._recipe
+            self._built = _grow_roadmap(world, start, goal, params, rng, [])
+            self._recipe = None
+        return self._built
+
+
 # ---------------------------------------------------------------------- spline fitting
 @dataclass
 class _Fit:
@@ -686,6 +765,31 @@ def _route_control_points(nodes: NDArray, route: tuple[int, ...], per_edge: int)
     return np.vstack([*pts, nodes[route[-1]][None]])
 
 
+def _roadmap_now(
+    world: WorldMap,
+    start: NDArray,
+    goal: NDArray,
+    params: PlannerParams,
+    rng: np.random.Generator,
+    notes: list[str],
+    optimum: TangentPath | None,
+) -> _Roadmap:
+    """Steps 1-5 from ``rng``; the paper's route needs start and goal connected."""
+    roadmap = _grow_roadmap(world, start, goal, params, rng, notes)
+    if not roadmap.route and not params.shortcut:
+        exists = f" (a path exists: the optimum is {optimum.length_m:.3f} m)" if optimum else ""
+        raise NoPathError(
+            f"the roadmap did not connect start and goal with up to max_node_count="
+            f"{params.max_node_count} random nodes{exists}: raise max_node_count (or "
+            f"node_count), or lower clearance_m={params.clearance_m} to widen the passages"
+        )
+    if not roadmap.route:
+        notes.append(
+            f"roadmap did not connect start and goal with max_node_count={params.max_node_count}"
+        )
+    return roadmap
+
+
 # ---------------------------------------------------------------------- plan
 def plan(
     world: WorldMap,
@@ -700,7 +804,11 @@ def plan(
         world: the known map.
         start_xy, goal_xy: end points (m, world frame).
         params: planner settings.
-        rng: the only source of randomness (same seed, same plan, bit for bit).
+        rng: the only source of randomness (same seed, same plan, bit for bit): the roadmap's
+            random nodes. Where the route does not need the roadmap (the default smoothed or
+            hugged shortcut to the exact optimum), the roadmap is built on first access to
+            the plan's roadmap fields from a copy of ``rng``'s state at this call, and ``rng``
+            itself is not drawn from.
 
     Returns:
         The plan; its final spline has clearance >= params.margin_m on samples at most
@@ -727,47 +835,11 @@ def plan(
     # The exact optimum first: if it does not exist, no roadmap can find a path.
     optimum = tangent_path(world, start, goal, margin) if params.exact_optimum else None
 
-    # Steps 1-5, with the node count raised while start and goal stay disconnected.
-    count = params.node_count
-    random_nodes = _sample_free(world, count, margin, rng)
-    builder = _RoadmapBuilder(world, start, goal, params)
-    while True:
-        roadmap = builder.build(random_nodes, final=count >= params.max_node_count)
-        if roadmap.route or count >= params.max_node_count:
-            break
-        new_count = min(2 * count, params.max_node_count)
-        notes.append(
-            f"roadmap with {count} random nodes left start and goal disconnected; "
-            f"raised node count to {new_count}"
-        )
-        random_nodes = np.vstack(
-            [random_nodes, _sample_free(world, new_count - count, margin, rng)]
-        )
-        count = new_count
-    notes.append(
-        f"roadmap: {count} random nodes, {len(roadmap.pairs)} of {roadmap.candidates} candidate "
-        f"edges collision-free"
-    )
-    if roadmap.route:
-        pairs = map(tuple, roadmap.pairs.tolist())
-        weight = dict(zip(pairs, roadmap.lengths.tolist(), strict=True))
-        route_len = float(
-            sum(weight[min(a, b), max(a, b)] for a, b in itertools.pairwise(roadmap.route))
-        )
-        notes.append(
-            f"Dijkstra route: {len(roadmap.route)} nodes, polygon length {route_len:.4f} m"
-        )
-    elif not params.shortcut:
-        exists = f" (a path exists: the optimum is {optimum.length_m:.3f} m)" if optimum else ""
-        raise NoPathError(
-            f"the roadmap did not connect start and goal with up to max_node_count="
-            f"{params.max_node_count} random nodes{exists}: raise max_node_count (or "
-            f"node_count), or lower clearance_m={params.clearance_m} to widen the passages"
-        )
-    else:
-        notes.append(
-            f"roadmap did not connect start and goal with max_node_count={params.max_node_count}"
-        )
+    # Steps 1-5 (the roadmap) now where the route is built from it: the paper's, or without
+    # the exact optimum; else only if the optimum's shortcuts below fail.
+    roadmap: _Roadmap | None = None
+    if not params.shortcut or optimum is None:
+        roadmap = _roadmap_now(world, start, goal, params, rng, notes, optimum)
 
     fit: _Fit | None = None
     method = ""
@@ -815,12 +887,16 @@ def plan(
                 f"{len(points)} control points along it"
             )
             break
+        if fit is None and roadmap is None:
+            roadmap = _roadmap_now(world, start, goal, params, rng, notes, optimum)
         if fit is None and roadmap.route:
             waypoints = _at_least_four(_taut(world, roadmap.nodes[list(roadmap.route)], margin))
             fit = _fit_spline(world, waypoints, margin, params)
             if fit is not None:
                 method = "roadmap-shortcut"
                 notes.append(f"shortcut: Dijkstra route pulled taut to {len(waypoints)} points")
+    if fit is None and roadmap is None:
+        roadmap = _roadmap_now(world, start, goal, params, rng, notes, optimum)
     if fit is None and roadmap.route:
         waypoints = _route_control_points(roadmap.nodes, roadmap.route, params.edge_control_points)
         fit = _fit_spline(world, waypoints, margin, params)
@@ -850,10 +926,15 @@ def plan(
         f"min clearance {fit.min_clearance_m:.4f} m (margin {margin:.3f} m) on "
         f"{params.check_step_m * 1e3:.1f} mm samples"
     )
+    if roadmap is None:
+        notes.append(
+            "roadmap (steps 1-5): not needed by this route; built on first access to the "
+            "plan's nodes, edges or route (the same nodes, from a copy of the generator's state)"
+        )
+        lazy = _LazyRoadmap(recipe=(world, start, goal, params, copy.deepcopy(rng)))
+    else:
+        lazy = _LazyRoadmap(built=roadmap)
     arrays = {
-        "nodes": roadmap.nodes,
-        "edge_pairs": roadmap.pairs,
-        "edge_lengths_m": roadmap.lengths,
         "control_points": fit.control_points,
         "waypoints": waypoints,
         "optimal_path": optimum.polyline() if optimum is not None else np.empty((0, 2)),
@@ -861,7 +942,7 @@ def plan(
     for arr in arrays.values():
         arr.setflags(write=False)
     return Plan(
-        route=roadmap.route,
+        _roadmap=lazy,
         length_m=length,
         optimal_length_m=optimum.length_m if optimum is not None else math.nan,
         ratio=length / optimum.length_m if optimum is not None else math.nan,

@@ -101,11 +101,31 @@ def test_roadmap_grown_over_rounds_equals_one_built_on_its_final_nodes(params, m
     # The node count is raised several times here; the segment tests of earlier rounds are
     # reused, and the result must be the roadmap of the final nodes built from scratch.
     result = plan(maze.world, maze.start_xy, maze.goal_xy, params, np.random.default_rng(5))
-    assert sum("raised node count" in n for n in result.notes) >= 3
+    assert len(result.nodes) - 2 >= 8 * params.node_count  # raised at least three times
     expected = _roadmap_from_scratch(maze.world, result.nodes, params)
     assert set(map(tuple, result.edge_pairs.tolist())) == expected
     assert {tuple(sorted(e)) for e in result.graph.edges} == expected
     assert list(map(tuple, result.edge_pairs.tolist())) == sorted(expected)
+
+
+def test_default_route_defers_the_roadmap_to_its_first_use(maze):
+    # The smoothed route does not use the roadmap: it is built on first access, from a copy
+    # of the generator's state, so it is the roadmap built at once (the paper's route shows
+    # it: the same random nodes), and the caller's generator is not drawn from.
+    rng = np.random.default_rng(8)
+    lazy = plan(maze.world, maze.start_xy, maze.goal_xy, DEFAULT, rng)
+    assert lazy.method == "smoothed"
+    assert any("not needed by this route" in n for n in lazy.notes)
+    assert rng.bit_generator.state == np.random.default_rng(8).bit_generator.state
+    rng = np.random.default_rng(8)
+    eager = plan(maze.world, maze.start_xy, maze.goal_xy, PAPER, rng)
+    assert rng.bit_generator.state != np.random.default_rng(8).bit_generator.state
+    assert not any("not needed by this route" in n for n in eager.notes)
+    assert lazy.nodes.tobytes() == eager.nodes.tobytes()
+    assert lazy.edge_pairs.tobytes() == eager.edge_pairs.tobytes()
+    assert lazy.edge_lengths_m.tobytes() == eager.edge_lengths_m.tobytes()
+    assert lazy.route == eager.route and lazy.route
+    assert not lazy.nodes.flags.writeable
 
 
 def test_route_is_a_graph_path_from_start_to_goal(paper_plan):
@@ -220,11 +240,12 @@ def test_roadmap_bound_too_low(maze):
     tight = PlannerParams(shortcut=False, max_node_count=9)
     with pytest.raises(NoPathError, match="max_node_count"):
         plan(maze.world, maze.start_xy, maze.goal_xy, tight, np.random.default_rng(0))
-    # With shortcutting the path does not depend on the roadmap; the notes say it failed.
+    # With shortcutting the path does not depend on the roadmap (built on access, it leaves
+    # start and goal disconnected).
     result = plan(maze.world, maze.start_xy, maze.goal_xy, PlannerParams(max_node_count=9),
                   np.random.default_rng(0))  # fmt: skip
+    assert any("not needed by this route" in n for n in result.notes)
     assert result.route == ()
-    assert any("did not connect" in n for n in result.notes)
     assert result.ratio <= 1.05
 
 
