@@ -1,5 +1,10 @@
 """Planner benchmark: planning time and length ratio to the exact optimum, per map.
 
+Planning time is the process's CPU time (``time.process_time``: less sensitive to other jobs on
+a shared machine than the wall clock), median over planner seeds after one warm-up plan per map
+and setting; a plan of the default route does not build the roadmap it does not use (see
+``planners.plan``), so the timed plans of the smoothed route leave it unbuilt.
+
 Maps (fixed seeds): open clutter (20 boxes and circles in 4 m x 4 m), 7 x 7 grid mazes with
 0.5 m corridors (perfect and with loops), the paper-like 4 m x 4 m maze and the built-in
 scenarios' known maps. Each map is planned with ``repeats`` planner seeds, with and without
@@ -62,7 +67,9 @@ def builtin_maps() -> list[MapCase]:
 def run(repeats: int = 7, builtins: bool = True) -> list[dict]:
     """Plan every benchmark map ``repeats`` times per setting; one row per (map, shortcut).
 
-    Row keys: map, obstacles, shortcut, median_ms, max_ms, median_ratio, max_ratio, nodes
+    Row keys: map, obstacles, shortcut, median_ms, max_ms, roadmap_ms (median CPU time of
+    building the deferred roadmap on first access after the plan, ~0 where it was built at
+    once), median_ratio, max_ratio, nodes
     (median final random-node count), control_points (median), methods (set as a string),
     max_sharpness (1/m^2), max_jump (largest curvature change between 1 mm samples, 1/m),
     min_excess_m (smallest clearance minus the margin, m), max_ratio_equal (largest length ratio
@@ -74,15 +81,17 @@ def run(repeats: int = 7, builtins: bool = True) -> list[dict]:
         for shortcut in (True, False):
             params = PlannerParams(shortcut=shortcut)
             plan(case.world, case.start_xy, case.goal_xy, params, np.random.default_rng(999))
-            times, ratios, nodes, cps, methods = [], [], [], [], set()
+            times, ratios, nodes, cps, methods, deferred = [], [], [], [], set(), []
             sharp, jump, excess, equal = [], [], [], []
             for seed in range(repeats):
                 rng = np.random.default_rng(seed)
-                t0 = time.perf_counter()
+                t0 = time.process_time()
                 result = plan(case.world, case.start_xy, case.goal_xy, params, rng)
-                times.append(time.perf_counter() - t0)
+                times.append(time.process_time() - t0)
+                t0 = time.process_time()
+                nodes.append(len(result.nodes) - 2)  # builds a deferred roadmap
+                deferred.append(time.process_time() - t0)
                 ratios.append(result.ratio)
-                nodes.append(len(result.nodes) - 2)
                 cps.append(len(result.control_points))
                 methods.add(result.method)
                 sharp.append(result.max_sharpness_1pm2)
@@ -98,6 +107,7 @@ def run(repeats: int = 7, builtins: bool = True) -> list[dict]:
                     "shortcut": shortcut,
                     "median_ms": 1e3 * statistics.median(times),
                     "max_ms": 1e3 * max(times),
+                    "roadmap_ms": 1e3 * statistics.median(deferred),
                     "median_ratio": statistics.median(ratios),
                     "max_ratio": max(ratios),
                     "nodes": int(statistics.median(nodes)),
@@ -151,7 +161,7 @@ def smoothing_cost(
 def format_table(rows: list[dict]) -> str:
     """The rows as a fixed-width text table."""
     head = (
-        f"{'map':<14}{'obst':>5}{'shortcut':>9}{'med ms':>8}{'max ms':>8}"
+        f"{'map':<14}{'obst':>5}{'shortcut':>9}{'med ms':>8}{'max ms':>8}{'+rdmp':>7}"
         f"{'med ratio':>10}{'max ratio':>10}{'nodes':>7}{'ctrl':>6}{'dk/ds':>7}{'jump':>7}"
         f"{'excess':>8}{'eq ratio':>9}  method"
     )
@@ -159,7 +169,8 @@ def format_table(rows: list[dict]) -> str:
     for r in rows:
         lines.append(
             f"{r['map']:<14}{r['obstacles']:>5}{'on' if r['shortcut'] else 'off':>9}"
-            f"{r['median_ms']:>8.1f}{r['max_ms']:>8.1f}{r['median_ratio']:>10.4f}"
+            f"{r['median_ms']:>8.1f}{r['max_ms']:>8.1f}{r['roadmap_ms']:>7.1f}"
+            f"{r['median_ratio']:>10.4f}"
             f"{r['max_ratio']:>10.4f}{r['nodes']:>7}{r['control_points']:>6}"
             f"{r['max_sharpness']:>7.0f}{r['max_jump']:>7.3f}{1e3 * r['min_excess_m']:>6.2f}mm"
             f"{r['max_ratio_equal']:>9.4f}"
