@@ -124,41 +124,55 @@ class TangentPath:
         return None  # pragma: no cover
 
 
+# A box's corner discs: corner (which of x_min/x_max, y_min/y_max) and the start of its quarter
+# arc, in the order _discs lists them; the arc's end points' cos/sin worked out once.
+_CORNERS = (((1, 1), 0.0), ((0, 1), 0.5 * math.pi), ((0, 0), math.pi), ((1, 0), 1.5 * math.pi))
+_CORNER_TRIG = np.array(
+    [
+        (math.cos(s), math.sin(s), math.cos(s + 0.5 * math.pi), math.sin(s + 0.5 * math.pi))
+        for _, s in _CORNERS
+    ]
+)
+
+
 def _discs(world: WorldMap, margin_m: float):
     """Centres (C, 2), radii (C,), sector start and width (rad) of the inflated map's discs."""
-    centres, radii, lo, width = [], [], [], []
-    inner_lo = np.array([margin_m, margin_m])
-    inner_hi = np.array([world.width_m - margin_m, world.height_m - margin_m])
+    centres, radii, lo, width, corner = [], [], [], [], []
     for ob in world.obstacles:
         if isinstance(ob, Box):
-            corners = (
-                ((ob.x_max_m, ob.y_max_m), 0.0),
-                ((ob.x_min_m, ob.y_max_m), 0.5 * math.pi),
-                ((ob.x_min_m, ob.y_min_m), math.pi),
-                ((ob.x_max_m, ob.y_min_m), 1.5 * math.pi),
-            )
-            for (cx, cy), start in corners:
-                # A quarter arc is monotone in x and y: its bounding box spans its end points.
-                e0 = (cx + margin_m * math.cos(start), cy + margin_m * math.sin(start))
-                e1 = (cx + margin_m * math.cos(start + 0.5 * math.pi),
-                      cy + margin_m * math.sin(start + 0.5 * math.pi))  # fmt: skip
-                bb_lo = np.minimum(e0, e1)
-                bb_hi = np.maximum(e0, e1)
-                if np.any(bb_hi < inner_lo - _TOL_M) or np.any(bb_lo > inner_hi + _TOL_M):
-                    continue
-                centres.append((cx, cy))
+            xs, ys = (ob.x_min_m, ob.x_max_m), (ob.y_min_m, ob.y_max_m)
+            for k, ((i, j), start) in enumerate(_CORNERS):
+                centres.append((xs[i], ys[j]))
                 radii.append(margin_m)
                 lo.append(start)
                 width.append(0.5 * math.pi)
+                corner.append(k)
         else:
             centres.append((ob.x_m, ob.y_m))
             radii.append(ob.radius_m + margin_m)
             lo.append(0.0)
             width.append(_TWO_PI)
+            corner.append(-1)
     c = np.array(centres, dtype=np.float64).reshape(-1, 2)
     r = np.array(radii, dtype=np.float64)
     lo_a = np.array(lo, dtype=np.float64)
     w_a = np.array(width, dtype=np.float64)
+    k = np.array(corner, dtype=np.intp)
+    if len(c):
+        # A quarter arc is monotone in x and y: its bounding box spans its end points. A corner
+        # disc whose quarter arc lies wholly outside the arena shrunk by the margin is dropped.
+        trig = _CORNER_TRIG[np.maximum(k, 0)]
+        e0x, e0y = c[:, 0] + margin_m * trig[:, 0], c[:, 1] + margin_m * trig[:, 1]
+        e1x, e1y = c[:, 0] + margin_m * trig[:, 2], c[:, 1] + margin_m * trig[:, 3]
+        inner_hi = (world.width_m - margin_m, world.height_m - margin_m)
+        outside = (
+            (np.maximum(e0x, e1x) < margin_m - _TOL_M)
+            | (np.maximum(e0y, e1y) < margin_m - _TOL_M)
+            | (np.minimum(e0x, e1x) > inner_hi[0] + _TOL_M)
+            | (np.minimum(e0y, e1y) > inner_hi[1] + _TOL_M)
+        )
+        keep = (k < 0) | ~outside
+        c, r, lo_a, w_a = c[keep], r[keep], lo_a[keep], w_a[keep]
     if len(c):
         # A corner disc whose centre lies strictly inside another obstacle is covered by that
         # obstacle's inflation (every arc point is within margin of it): drop it.
