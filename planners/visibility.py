@@ -204,13 +204,13 @@ def _bitangents(c, r, lo, w, n_points):
     both_points = (ii < n_points) & (jj < n_points)
     out_p, out_q, out_i, out_j = [], [], [], []
 
-    def emit(mask, nu, p, q, nu_j):
-        keep = mask & _in_sector(np.arctan2(nu[:, 1], nu[:, 0]), lo[ii], w[ii])
-        keep &= _in_sector(np.arctan2(nu_j[:, 1], nu_j[:, 0]), lo[jj], w[jj])
+    def emit(rows, nu, p, q, nu_j):
+        keep = _in_sector(np.arctan2(nu[:, 1], nu[:, 0]), lo[ii[rows]], w[ii[rows]])
+        keep &= _in_sector(np.arctan2(nu_j[:, 1], nu_j[:, 0]), lo[jj[rows]], w[jj[rows]])
         out_p.append(p[keep])
         out_q.append(q[keep])
-        out_i.append(ii[keep])
-        out_j.append(jj[keep])
+        out_i.append(ii[rows][keep])
+        out_j.append(jj[rows][keep])
 
     # Point to point: the plain segment.
     sel = both_points
@@ -218,21 +218,26 @@ def _bitangents(c, r, lo, w, n_points):
     out_q.append(c[jj[sel]])
     out_i.append(ii[sel])
     out_j.append(jj[sel])
+    # Each kind of tangent is worked out on the pairs that admit it only (the same numbers).
     # External tangents: normal nu with nu.(cj - ci) = ri - rj; points ci + ri nu, cj + rj nu.
     cos_e = (ri - rj) / d
-    valid_e = (np.abs(cos_e) < 1.0 - 1e-12) & ~both_points
-    sin_e = np.sqrt(np.clip(1.0 - cos_e**2, 0.0, None))
+    rows = np.flatnonzero((np.abs(cos_e) < 1.0 - 1e-12) & ~both_points)
+    ce, ee, ne = cos_e[rows], e[rows], nrm[rows]
+    ci, cj, rri, rrj = c[ii[rows]], c[jj[rows]], ri[rows, None], rj[rows, None]
+    sin_e = np.sqrt(np.clip(1.0 - ce**2, 0.0, None))
     for sgn in (1.0, -1.0):
-        nu = cos_e[:, None] * e + sgn * sin_e[:, None] * nrm
-        emit(valid_e, nu, c[ii] + ri[:, None] * nu, c[jj] + rj[:, None] * nu, nu)
+        nu = ce[:, None] * ee + sgn * sin_e[:, None] * ne
+        emit(rows, nu, ci + rri * nu, cj + rrj * nu, nu)
     # Internal tangents (both discs of positive radius): nu.(cj - ci) = ri + rj;
     # points ci + ri nu, cj - rj nu.
     cos_i = (ri + rj) / d
-    valid_i = (cos_i < 1.0 - 1e-12) & (ri > 0.0) & (rj > 0.0)
-    sin_i = np.sqrt(np.clip(1.0 - cos_i**2, 0.0, None))
+    rows = np.flatnonzero((cos_i < 1.0 - 1e-12) & (ri > 0.0) & (rj > 0.0))
+    ce, ee, ne = cos_i[rows], e[rows], nrm[rows]
+    ci, cj, rri, rrj = c[ii[rows]], c[jj[rows]], ri[rows, None], rj[rows, None]
+    sin_i = np.sqrt(np.clip(1.0 - ce**2, 0.0, None))
     for sgn in (1.0, -1.0):
-        nu = cos_i[:, None] * e + sgn * sin_i[:, None] * nrm
-        emit(valid_i, nu, c[ii] + ri[:, None] * nu, c[jj] - rj[:, None] * nu, -nu)
+        nu = ce[:, None] * ee + sgn * sin_i[:, None] * ne
+        emit(rows, nu, ci + rri * nu, cj - rrj * nu, -nu)
     return (
         np.vstack(out_p),
         np.vstack(out_q),
