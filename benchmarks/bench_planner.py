@@ -162,7 +162,7 @@ def format_table(rows: list[dict]) -> str:
     """The rows as a fixed-width text table."""
     head = (
         f"{'map':<14}{'obst':>5}{'shortcut':>9}{'med ms':>8}{'max ms':>8}{'+rdmp':>7}"
-        f"{'med ratio':>10}{'max ratio':>10}{'nodes':>7}{'ctrl':>6}{'dk/ds':>7}{'jump':>7}"
+        f"{'med ratio':>10}{'max ratio':>10}{'nodes':>7}{'ctrl':>6}{'dk/ds':>9}{'jump':>7}"
         f"{'excess':>8}{'eq ratio':>9}  method"
     )
     lines = [head, "-" * len(head)]
@@ -172,7 +172,7 @@ def format_table(rows: list[dict]) -> str:
             f"{r['median_ms']:>8.1f}{r['max_ms']:>8.1f}{r['roadmap_ms']:>7.1f}"
             f"{r['median_ratio']:>10.4f}"
             f"{r['max_ratio']:>10.4f}{r['nodes']:>7}{r['control_points']:>6}"
-            f"{r['max_sharpness']:>7.0f}{r['max_jump']:>7.3f}{1e3 * r['min_excess_m']:>6.2f}mm"
+            f"{r['max_sharpness']:>9.0f}{r['max_jump']:>7.3f}{1e3 * r['min_excess_m']:>6.2f}mm"
             f"{r['max_ratio_equal']:>9.4f}"
             f"  {r['methods']}"
         )
