@@ -26,7 +26,9 @@ every ``control_spacing_m`` on segments and on each arc's circumscribed polygon 
 polygon is never inside a disc). The spline, which cuts its control polygon's corners by well
 under the slack, hugs the optimum from the safe side: C2, clearance >= margin, length within
 about 1-2 % of optimal. If all of that fails, the Dijkstra route pulled taut by greedy node
-skipping is used, then the paper's.
+skipping is used, then the paper's. A route from the exact optimum does not use the roadmap
+(steps 1-5), so it is built only on first access to the plan's roadmap fields, from a copy of
+the random generator's state at the call (the same roadmap as building it at once).
 
 Smoothing (``sharpness_1pm2``, default 250 1/m^2; with shortcutting only). Before the hug above
 is tried, the exact optimum's corners are replaced by clothoid - arc - clothoid transitions
