@@ -10,8 +10,9 @@ Steps as built here (world frame, metres; ``margin = robot_radius_m + clearance_
    convex hull of its control points, so a collinear control polygon gives exactly the segment,
    and the edge is kept when the segment is collision-free (an exact closed-form test).
 4. Start and goal joined to their nearest reachable (visible) nodes.
-5. networkx Dijkstra on edge lengths. If start and goal are not connected, nodes are added
-   (the count doubled, up to ``max_node_count``) and steps 2-5 repeated; the notes say so.
+5. Dijkstra (scipy.sparse.csgraph) on edge lengths. If start and goal are not connected, nodes
+   are added (the count doubled, up to ``max_node_count``) and steps 2-5 repeated; the notes
+   say so.
 6. The route's control points concatenated into one clamped cubic B-spline from start to goal.
 
 Shortcutting (``shortcut=True``, the default; ``False`` reproduces the paper). Greedy node
@@ -25,7 +26,9 @@ every ``control_spacing_m`` on segments and on each arc's circumscribed polygon 
 polygon is never inside a disc). The spline, which cuts its control polygon's corners by well
 under the slack, hugs the optimum from the safe side: C2, clearance >= margin, length within
 about 1-2 % of optimal. If all of that fails, the Dijkstra route pulled taut by greedy node
-skipping is used, then the paper's.
+skipping is used, then the paper's. A route from the exact optimum does not use the roadmap
+(steps 1-5), so it is built only on first access to the plan's roadmap fields, from a copy of
+the random generator's state at the call (the same roadmap as building it at once).
 
 Smoothing (``sharpness_1pm2``, default 250 1/m^2; with shortcutting only). Before the hug above
 is tried, the exact optimum's corners are replaced by clothoid - arc - clothoid transitions
@@ -47,6 +50,7 @@ and it is checked again, up to ``max_repairs`` times.
 
 from __future__ import annotations
 
+import copy
 import itertools
 import math
 from dataclasses import dataclass, field, fields, replace
@@ -56,6 +60,8 @@ import networkx as nx
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.interpolate import BSpline
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components, dijkstra
 from scipy.spatial import cKDTree
 
 from planners import validation
@@ -228,13 +234,10 @@ class RoadmapEdge:
 class Plan:
     """The result of :func:`plan`.
 
+    The roadmap (``nodes``, ``edge_pairs``, ``edge_lengths_m``, ``route``, ``edges``,
+    ``graph``) is built on first access where the route did not need it (see :func:`plan`).
+
     Attributes:
-        nodes: (K, 2) roadmap nodes (m); row 0 is the start, row K-1 the goal.
-        edge_pairs: (E, 2) node ids of the roadmap edges (``edges`` builds them on access).
-        graph: networkx Graph over node ids, edge attribute ``weight`` = length (m), node
-            attribute ``xy``.
-        route: Dijkstra route as node ids from 0 (start) to K-1 (goal); empty if the roadmap
-            never connected them (possible only with ``shortcut=True``, see ``notes``).
         control_points: (N, 2) control points of the final clamped cubic B-spline (step 6).
         waypoints: (M, 2) the collision-free polyline the control points were placed along.
         length_m: length of the final spline (m).
@@ -252,10 +255,6 @@ class Plan:
         start_xy, goal_xy: end points (m).
     """
 
-    nodes: NDArray[np.float64]
-    edge_pairs: NDArray[np.intp]
-    graph: nx.Graph
-    route: tuple[int, ...]
     control_points: NDArray[np.float64]
     waypoints: NDArray[np.float64]
     length_m: float
@@ -269,6 +268,28 @@ class Plan:
     params: PlannerParams
     start_xy: NDArray[np.float64]
     goal_xy: NDArray[np.float64]
+    _roadmap: _LazyRoadmap = field(repr=False)
+
+    @property
+    def nodes(self) -> NDArray[np.float64]:
+        """(K, 2) roadmap nodes (m); row 0 is the start, row K-1 the goal."""
+        return self._roadmap.get().nodes
+
+    @property
+    def edge_pairs(self) -> NDArray[np.intp]:
+        """(E, 2) node ids of the roadmap edges, rows sorted."""
+        return self._roadmap.get().pairs
+
+    @property
+    def edge_lengths_m(self) -> NDArray[np.float64]:
+        """(E,) lengths of the roadmap edges (m)."""
+        return self._roadmap.get().lengths
+
+    @property
+    def route(self) -> tuple[int, ...]:
+        """Dijkstra route as node ids from 0 (start) to K-1 (goal); empty if the roadmap
+        never connected them (possible only with ``shortcut=True``)."""
+        return self._roadmap.get().route
 
     @cached_property
     def edges(self) -> tuple[RoadmapEdge, ...]:
@@ -276,13 +297,33 @@ class Plan:
         n = self.params.edge_control_points
         frac = np.linspace(0.0, 1.0, n)[:, None]
         out = []
-        for u, v in self.edge_pairs.tolist():
+        for (u, v), length in zip(
+            self.edge_pairs.tolist(), self.edge_lengths_m.tolist(), strict=True
+        ):
             a, b = self.nodes[u], self.nodes[v]
             cp = a + frac * (b - a)
             cp[-1] = b
             cp.setflags(write=False)
-            out.append(RoadmapEdge(u, v, cp, float(self.graph.edges[u, v]["weight"])))
+            out.append(RoadmapEdge(u, v, cp, length))
         return tuple(out)
+
+    @cached_property
+    def graph(self) -> nx.Graph:
+        """The roadmap as a networkx Graph over node ids: edge attribute ``weight`` = length
+        (m), node attribute ``xy`` (built on first access)."""
+        graph = nx.Graph()
+        graph.add_nodes_from(
+            (n, {"xy": (float(x), float(y))}) for n, (x, y) in enumerate(self.nodes.tolist())
+        )
+        graph.add_weighted_edges_from(
+            zip(
+                self.edge_pairs[:, 0].tolist(),
+                self.edge_pairs[:, 1].tolist(),
+                self.edge_lengths_m.tolist(),
+                strict=True,
+            )
+        )
+        return graph
 
     def spline(self) -> BSpline:
         """The final clamped cubic B-spline from start to goal."""
@@ -341,51 +382,222 @@ class _Roadmap:
     nodes: NDArray[np.float64]
     pairs: NDArray[np.intp]
     lengths: NDArray[np.float64]
-    graph: nx.Graph = field(repr=False)
     route: tuple[int, ...]
     candidates: int
 
 
-def _build_roadmap(
-    world: WorldMap, start: NDArray, goal: NDArray, random_nodes: NDArray, params: PlannerParams
-) -> _Roadmap:
-    """Steps 2-5 on the given random nodes."""
-    margin = params.margin_m
-    nodes = np.vstack([start, random_nodes, goal])
-    k_all = len(nodes)
-    start_id, goal_id = 0, k_all - 1
-    k = min(k_all - 1, max(params.neighbor_count, math.ceil(2.0 * math.e * math.log(k_all))))
-    tree = cKDTree(nodes)
-    _, nbr = tree.query(nodes, k=k + 1)
-    nbr = np.asarray(nbr).reshape(k_all, -1)
-    i = np.repeat(np.arange(k_all), nbr.shape[1] - 1)
-    j = nbr[:, 1:].reshape(-1)
-    mid = (i != start_id) & (i != goal_id) & (j != start_id) & (j != goal_id)
-    pairs = np.unique(np.sort(np.column_stack([i[mid], j[mid]]), axis=1), axis=0)
-    pairs = pairs[pairs[:, 0] != pairs[:, 1]]
-    candidates = len(pairs)
-    pairs = pairs[world.segments_free(nodes[pairs[:, 0]], nodes[pairs[:, 1]], margin)]
-    # Step 4: start and goal try every node, nearest first, and keep their k nearest visible.
-    ends = []
-    for end in (start_id, goal_id):
-        others = np.array([n for n in range(k_all) if n != end])
+def _distinct(values: NDArray[np.int64]) -> NDArray[np.int64]:
+    """``np.unique`` of a 1-D integer array (sorted, distinct) by one sort."""
+    s = np.sort(values)
+    keep = np.ones(len(s), dtype=bool)
+    keep[1:] = s[1:] != s[:-1]
+    return s[keep]
+
+
+class _RoadmapBuilder:
+    """Steps 2-5 over a node set that grows between rounds, keeping what earlier rounds tested.
+
+    Node ids: 0 the start, 1..count the random nodes, count + 1 the goal. The random nodes keep
+    their ids when more are added, so the exact segment test of each pair of random nodes, and
+    of the start and of the goal towards each node, is done once and looked up afterwards
+    (:meth:`WorldMap.segments_free` answers each segment on its own: the same booleans as
+    testing every round's candidates afresh). Start and goal test their nodes nearest first
+    and stop once they know their k nearest visible ones. A round that leaves start and goal
+    disconnected needs only that answer (connected components of the free edges); Dijkstra
+    runs on the final round only. The roadmap is the one built from scratch on the final
+    nodes, bit for bit.
+    """
+
+    def __init__(
+        self, world: WorldMap, start: NDArray, goal: NDArray, params: PlannerParams
+    ) -> None:
+        self.world, self.start, self.goal, self.params = world, start, goal, params
+        self.margin = params.margin_m
+        # A pair (a, b), a < b, of node ids as one integer a * base + b: sorts as (a, b) does.
+        self.base = params.max_node_count + 2
+        self.tested_codes = np.empty(0, dtype=np.int64)  # random-node pairs tested, sorted
+        self.tested_free = np.empty(0, dtype=bool)
+        # Per end (start, goal): is the segment from it to node slot s free (1), blocked (0) or
+        # not tested yet (-1); slot i is random node id i, slot base - 1 the goal (for the
+        # start), slot 0 the start (for the goal).
+        self.end_state = [np.full(self.base, -1, dtype=np.int8) for _ in range(2)]
+
+    def _untested_pairs(self, codes: NDArray[np.int64]) -> NDArray[np.int64]:
+        """The random-node pairs of ``codes`` (sorted, distinct) not tested yet."""
+        tested = self.tested_codes
+        if not len(tested):
+            return codes
+        return codes[tested[np.minimum(np.searchsorted(tested, codes), len(tested) - 1)] != codes]
+
+    def _keep_pairs(self, new: NDArray[np.int64], free: NDArray[np.bool_]) -> None:
+        merged = np.concatenate([self.tested_codes, new])
+        order = np.argsort(merged, kind="stable")
+        self.tested_codes = merged[order]
+        self.tested_free = np.concatenate([self.tested_free, free])[order]
+
+    def _end_order(self, which: int, nodes: NDArray) -> tuple[NDArray, NDArray]:
+        """End ``which``'s (0 start, 1 goal) other node ids nearest first, and their slots."""
+        k_all = len(nodes)
+        end = 0 if which == 0 else k_all - 1
+        others = np.delete(np.arange(k_all), end)
         order = others[np.argsort(np.hypot(*(nodes[others] - nodes[end]).T), kind="stable")]
-        candidates += len(order)
-        ok = world.segments_free(np.repeat(nodes[end][None], len(order), 0), nodes[order], margin)
-        ends.append(np.column_stack([np.full(int(min(k, ok.sum())), end), order[ok][:k]]))
-    pairs = np.unique(np.sort(np.vstack([pairs, *ends]), axis=1), axis=0).astype(np.intp)
-    lengths = np.hypot(*(nodes[pairs[:, 1]] - nodes[pairs[:, 0]]).T)
-    graph = nx.Graph()
-    graph.add_nodes_from((n, {"xy": (float(x), float(y))}) for n, (x, y) in enumerate(nodes))
-    graph.add_weighted_edges_from(
-        zip(pairs[:, 0].tolist(), pairs[:, 1].tolist(), lengths.tolist(), strict=True)
+        return order, np.where(order == k_all - 1, self.base - 1, order)
+
+    def _undecided(self, which: int, slots: NDArray, k: int) -> NDArray[np.intp]:
+        """Positions in ``slots`` not tested yet, or none when the k nearest visible are
+        known (they come before the first untested one)."""
+        known = self.end_state[which][slots]
+        unknown = np.flatnonzero(known < 0)
+        if len(unknown) and int(np.count_nonzero(known[: unknown[0]] == 1)) < k:
+            return unknown
+        return unknown[:0]
+
+    def _test(self, segments: list[tuple[NDArray, NDArray]]) -> list[NDArray[np.bool_]]:
+        """One exact segment test for several batches of segments (a[i], b[i])."""
+        sizes = [len(a) for a, _ in segments]
+        if not sum(sizes):
+            return [np.zeros(0, dtype=bool) for _ in sizes]
+        free = self.world.segments_free(
+            np.vstack([a for a, _ in segments]), np.vstack([b for _, b in segments]), self.margin
+        )
+        return np.split(free, np.cumsum(sizes)[:-1])
+
+    def build(self, random_nodes: NDArray, final: bool) -> _Roadmap:
+        """Steps 2-5 on ``random_nodes``; Dijkstra only when start and goal are connected or
+        on the ``final`` round (else ``route`` is empty)."""
+        params = self.params
+        nodes = np.vstack([self.start, random_nodes, self.goal])
+        k_all = len(nodes)
+        start_id, goal_id = 0, k_all - 1
+        k = min(k_all - 1, max(params.neighbor_count, math.ceil(2.0 * math.e * math.log(k_all))))
+        tree = cKDTree(nodes)
+        _, nbr = tree.query(nodes, k=k + 1)
+        nbr = np.asarray(nbr).reshape(k_all, -1)
+        i = np.repeat(np.arange(k_all), nbr.shape[1] - 1)
+        j = nbr[:, 1:].reshape(-1)
+        mid = (i != start_id) & (i != goal_id) & (j != start_id) & (j != goal_id)
+        i, j = i[mid], j[mid]
+        codes = _distinct(np.minimum(i, j).astype(np.int64) * self.base + np.maximum(i, j))
+        a, b = np.divmod(codes, self.base)
+        codes = codes[a != b]
+        candidates = len(codes)
+        # The untested candidate pairs and each end's first batch of nodes (nearest first,
+        # until its k nearest visible are known) in one segment test.
+        new = self._untested_pairs(codes)
+        ends_xy = (self.start, self.goal)
+        orders = [self._end_order(which, nodes) for which in (0, 1)]
+        batches = [self._undecided(which, slots, k)[: 2 * k] for which, (_, slots) in
+                   enumerate(orders)]  # fmt: skip
+        a, b = np.divmod(new, self.base)
+        results = self._test(
+            [(nodes[a], nodes[b])]
+            + [
+                (np.repeat(ends_xy[which][None], len(batch), 0), nodes[order[batch]])
+                for which, ((order, _), batch) in enumerate(zip(orders, batches, strict=True))
+            ]
+        )
+        if len(new):
+            self._keep_pairs(new, results[0])
+        codes = codes[self.tested_free[np.searchsorted(self.tested_codes, codes)]]
+        # Step 4: start and goal keep their k nearest visible nodes.
+        ends = []
+        for which, end in enumerate((start_id, goal_id)):
+            candidates += k_all - 1
+            order, slots = orders[which]
+            state = self.end_state[which]
+            state[slots[batches[which]]] = results[1 + which]
+            size = 8 * k
+            while len(batch := self._undecided(which, slots, k)[:size]):
+                (free,) = self._test(
+                    [(np.repeat(ends_xy[which][None], len(batch), 0), nodes[order[batch]])]
+                )
+                state[slots[batch]] = free
+                size *= 4  # few visible nodes (a dead end of a maze): few calls all the same
+            near = order[state[slots] == 1][:k]
+            ends.append(np.minimum(near, end) * self.base + np.maximum(near, end))
+        codes = _distinct(np.concatenate([codes, *ends]))
+        pairs = np.column_stack(np.divmod(codes, self.base)).astype(np.intp)
+        lengths = np.hypot(*(nodes[pairs[:, 1]] - nodes[pairs[:, 0]]).T)
+        adjacency = coo_matrix((lengths, (pairs[:, 0], pairs[:, 1])), shape=(k_all, k_all))
+        if not final:
+            _, labels = connected_components(adjacency, directed=False)
+            if labels[start_id] != labels[goal_id]:
+                return _Roadmap(nodes, pairs, lengths, (), candidates)
+        # Step 5. Random nodes make ties between routes of equal length improbable, so the
+        # route is the one networkx's Dijkstra finds too.
+        _, previous = dijkstra(
+            adjacency.tocsr(), directed=False, indices=start_id, return_predecessors=True
+        )
+        route: list[int] = []
+        if previous[goal_id] >= 0:
+            route.append(goal_id)
+            while route[-1] != start_id:
+                route.append(int(previous[route[-1]]))
+            route.reverse()
+        return _Roadmap(nodes, pairs, lengths, tuple(route), candidates)
+
+
+def _grow_roadmap(
+    world: WorldMap,
+    start: NDArray,
+    goal: NDArray,
+    params: PlannerParams,
+    rng: np.random.Generator,
+    notes: list[str],
+) -> _Roadmap:
+    """Steps 1-5, with the node count doubled while start and goal stay disconnected."""
+    margin = params.margin_m
+    count = params.node_count
+    random_nodes = _sample_free(world, count, margin, rng)
+    builder = _RoadmapBuilder(world, start, goal, params)
+    while True:
+        roadmap = builder.build(random_nodes, final=count >= params.max_node_count)
+        if roadmap.route or count >= params.max_node_count:
+            break
+        new_count = min(2 * count, params.max_node_count)
+        notes.append(
+            f"roadmap with {count} random nodes left start and goal disconnected; "
+            f"raised node count to {new_count}"
+        )
+        random_nodes = np.vstack(
+            [random_nodes, _sample_free(world, new_count - count, margin, rng)]
+        )
+        count = new_count
+    notes.append(
+        f"roadmap: {count} random nodes, {len(roadmap.pairs)} of {roadmap.candidates} candidate "
+        f"edges collision-free"
     )
-    try:
-        _, route = nx.bidirectional_dijkstra(graph, start_id, goal_id, weight="weight")
-        route_t = tuple(int(n) for n in route)
-    except nx.NetworkXNoPath:
-        route_t = ()
-    return _Roadmap(nodes, pairs, lengths, graph, route_t, candidates)
+    if roadmap.route:
+        pairs = map(tuple, roadmap.pairs.tolist())
+        weight = dict(zip(pairs, roadmap.lengths.tolist(), strict=True))
+        route_len = float(
+            sum(weight[min(a, b), max(a, b)] for a, b in itertools.pairwise(roadmap.route))
+        )
+        notes.append(
+            f"Dijkstra route: {len(roadmap.route)} nodes, polygon length {route_len:.4f} m"
+        )
+    for arr in (roadmap.nodes, roadmap.pairs, roadmap.lengths):
+        arr.setflags(write=False)
+    return roadmap
+
+
+class _LazyRoadmap:
+    """A plan's roadmap: built already, or built on first :meth:`get` from a copy of the
+    random generator's state at the call (the same nodes as building it then)."""
+
+    def __init__(
+        self,
+        built: _Roadmap | None = None,
+        recipe: tuple[WorldMap, NDArray, NDArray, PlannerParams, np.random.Generator] | None = None,
+    ) -> None:
+        self._built, self._recipe = built, recipe
+
+    def get(self) -> _Roadmap:
+        if self._built is None:
+            world, start, goal, params, rng = self._recipe
+            self._built = _grow_roadmap(world, start, goal, params, rng, [])
+            self._recipe = None
+        return self._built
 
 
 # ---------------------------------------------------------------------- spline fitting
@@ -555,6 +767,31 @@ def _route_control_points(nodes: NDArray, route: tuple[int, ...], per_edge: int)
     return np.vstack([*pts, nodes[route[-1]][None]])
 
 
+def _roadmap_now(
+    world: WorldMap,
+    start: NDArray,
+    goal: NDArray,
+    params: PlannerParams,
+    rng: np.random.Generator,
+    notes: list[str],
+    optimum: TangentPath | None,
+) -> _Roadmap:
+    """Steps 1-5 from ``rng``; the paper's route needs start and goal connected."""
+    roadmap = _grow_roadmap(world, start, goal, params, rng, notes)
+    if not roadmap.route and not params.shortcut:
+        exists = f" (a path exists: the optimum is {optimum.length_m:.3f} m)" if optimum else ""
+        raise NoPathError(
+            f"the roadmap did not connect start and goal with up to max_node_count="
+            f"{params.max_node_count} random nodes{exists}: raise max_node_count (or "
+            f"node_count), or lower clearance_m={params.clearance_m} to widen the passages"
+        )
+    if not roadmap.route:
+        notes.append(
+            f"roadmap did not connect start and goal with max_node_count={params.max_node_count}"
+        )
+    return roadmap
+
+
 # ---------------------------------------------------------------------- plan
 def plan(
     world: WorldMap,
@@ -569,7 +806,11 @@ def plan(
         world: the known map.
         start_xy, goal_xy: end points (m, world frame).
         params: planner settings.
-        rng: the only source of randomness (same seed, same plan, bit for bit).
+        rng: the only source of randomness (same seed, same plan, bit for bit): the roadmap's
+            random nodes. Where the route does not need the roadmap (the default smoothed or
+            hugged shortcut to the exact optimum), the roadmap is built on first access to
+            the plan's roadmap fields from a copy of ``rng``'s state at this call, and ``rng``
+            itself is not drawn from.
 
     Returns:
         The plan; its final spline has clearance >= params.margin_m on samples at most
@@ -596,44 +837,11 @@ def plan(
     # The exact optimum first: if it does not exist, no roadmap can find a path.
     optimum = tangent_path(world, start, goal, margin) if params.exact_optimum else None
 
-    # Steps 1-5, with the node count raised while start and goal stay disconnected.
-    count = params.node_count
-    random_nodes = _sample_free(world, count, margin, rng)
-    while True:
-        roadmap = _build_roadmap(world, start, goal, random_nodes, params)
-        if roadmap.route or count >= params.max_node_count:
-            break
-        new_count = min(2 * count, params.max_node_count)
-        notes.append(
-            f"roadmap with {count} random nodes left start and goal disconnected; "
-            f"raised node count to {new_count}"
-        )
-        random_nodes = np.vstack(
-            [random_nodes, _sample_free(world, new_count - count, margin, rng)]
-        )
-        count = new_count
-    notes.append(
-        f"roadmap: {count} random nodes, {len(roadmap.pairs)} of {roadmap.candidates} candidate "
-        f"edges collision-free"
-    )
-    if roadmap.route:
-        route_len = float(
-            sum(roadmap.graph.edges[a, b]["weight"] for a, b in itertools.pairwise(roadmap.route))
-        )
-        notes.append(
-            f"Dijkstra route: {len(roadmap.route)} nodes, polygon length {route_len:.4f} m"
-        )
-    elif not params.shortcut:
-        exists = f" (a path exists: the optimum is {optimum.length_m:.3f} m)" if optimum else ""
-        raise NoPathError(
-            f"the roadmap did not connect start and goal with up to max_node_count="
-            f"{params.max_node_count} random nodes{exists}: raise max_node_count (or "
-            f"node_count), or lower clearance_m={params.clearance_m} to widen the passages"
-        )
-    else:
-        notes.append(
-            f"roadmap did not connect start and goal with max_node_count={params.max_node_count}"
-        )
+    # Steps 1-5 (the roadmap) now where the route is built from it: the paper's, or without
+    # the exact optimum; else only if the optimum's shortcuts below fail.
+    roadmap: _Roadmap | None = None
+    if not params.shortcut or optimum is None:
+        roadmap = _roadmap_now(world, start, goal, params, rng, notes, optimum)
 
     fit: _Fit | None = None
     method = ""
@@ -681,12 +889,16 @@ def plan(
                 f"{len(points)} control points along it"
             )
             break
+        if fit is None and roadmap is None:
+            roadmap = _roadmap_now(world, start, goal, params, rng, notes, optimum)
         if fit is None and roadmap.route:
             waypoints = _at_least_four(_taut(world, roadmap.nodes[list(roadmap.route)], margin))
             fit = _fit_spline(world, waypoints, margin, params)
             if fit is not None:
                 method = "roadmap-shortcut"
                 notes.append(f"shortcut: Dijkstra route pulled taut to {len(waypoints)} points")
+    if fit is None and roadmap is None:
+        roadmap = _roadmap_now(world, start, goal, params, rng, notes, optimum)
     if fit is None and roadmap.route:
         waypoints = _route_control_points(roadmap.nodes, roadmap.route, params.edge_control_points)
         fit = _fit_spline(world, waypoints, margin, params)
@@ -716,9 +928,15 @@ def plan(
         f"min clearance {fit.min_clearance_m:.4f} m (margin {margin:.3f} m) on "
         f"{params.check_step_m * 1e3:.1f} mm samples"
     )
+    if roadmap is None:
+        notes.append(
+            "roadmap (steps 1-5): not needed by this route; built on first access to the "
+            "plan's nodes, edges or route (the same nodes, from a copy of the generator's state)"
+        )
+        lazy = _LazyRoadmap(recipe=(world, start, goal, params, copy.deepcopy(rng)))
+    else:
+        lazy = _LazyRoadmap(built=roadmap)
     arrays = {
-        "nodes": roadmap.nodes,
-        "edge_pairs": roadmap.pairs,
         "control_points": fit.control_points,
         "waypoints": waypoints,
         "optimal_path": optimum.polyline() if optimum is not None else np.empty((0, 2)),
@@ -726,8 +944,7 @@ def plan(
     for arr in arrays.values():
         arr.setflags(write=False)
     return Plan(
-        graph=roadmap.graph,
-        route=roadmap.route,
+        _roadmap=lazy,
         length_m=length,
         optimal_length_m=optimum.length_m if optimum is not None else math.nan,
         ratio=length / optimum.length_m if optimum is not None else math.nan,

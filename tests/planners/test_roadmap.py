@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import itertools
 
+import networkx as nx
 import numpy as np
 import pytest
+from scipy.spatial import cKDTree
 
 from planners.bspline import arc_length, dense_samples
 from planners.errors import InvalidEndpointError, NoPathError, PlanningError
@@ -72,11 +74,71 @@ def test_roadmap_nodes_edges_and_path_collision_free(which, request, clutter, ma
     np.testing.assert_allclose(spline(1.0), result.goal_xy, atol=1e-12)
 
 
+def _roadmap_from_scratch(world: WorldMap, nodes: np.ndarray, params: PlannerParams) -> set:
+    """Steps 2-4 on the final node set, spelled out: each node's k nearest (k = max(neighbour
+    count, ceil(2 e ln K))), kept where the segment is free; start and goal each join their k
+    nearest visible nodes."""
+    margin = params.margin_m
+    k_all = len(nodes)
+    k = min(k_all - 1, max(params.neighbor_count, int(np.ceil(2.0 * np.e * np.log(k_all)))))
+    _, nbr = cKDTree(nodes).query(nodes, k=k + 1)
+    ends = (0, k_all - 1)
+    pairs = set()
+    for a in range(1, k_all - 1):
+        for b in nbr[a, 1:].tolist():
+            if b not in ends and a != b and world.segments_free(nodes[a], nodes[b], margin)[0]:
+                pairs.add((min(a, b), b if a < b else a))
+    for end in ends:
+        others = [n for n in range(k_all) if n != end]
+        others.sort(key=lambda n: np.hypot(*(nodes[n] - nodes[end])))
+        visible = [n for n in others if world.segments_free(nodes[end], nodes[n], margin)[0]]
+        pairs.update((min(end, n), max(end, n)) for n in visible[:k])
+    return pairs
+
+
+@pytest.mark.parametrize("params", [PAPER, DEFAULT], ids=["paper", "default"])
+def test_roadmap_grown_over_rounds_equals_one_built_on_its_final_nodes(params, maze):
+    # The node count is raised several times here; the segment tests of earlier rounds are
+    # reused, and the result must be the roadmap of the final nodes built from scratch.
+    result = plan(maze.world, maze.start_xy, maze.goal_xy, params, np.random.default_rng(5))
+    assert len(result.nodes) - 2 >= 8 * params.node_count  # raised at least three times
+    expected = _roadmap_from_scratch(maze.world, result.nodes, params)
+    assert set(map(tuple, result.edge_pairs.tolist())) == expected
+    assert {tuple(sorted(e)) for e in result.graph.edges} == expected
+    assert list(map(tuple, result.edge_pairs.tolist())) == sorted(expected)
+
+
+def test_default_route_defers_the_roadmap_to_its_first_use(maze):
+    # The smoothed route does not use the roadmap: it is built on first access, from a copy
+    # of the generator's state, so it is the roadmap built at once (the paper's route shows
+    # it: the same random nodes), and the caller's generator is not drawn from.
+    rng = np.random.default_rng(8)
+    lazy = plan(maze.world, maze.start_xy, maze.goal_xy, DEFAULT, rng)
+    assert lazy.method == "smoothed"
+    assert any("not needed by this route" in n for n in lazy.notes)
+    assert rng.bit_generator.state == np.random.default_rng(8).bit_generator.state
+    rng = np.random.default_rng(8)
+    eager = plan(maze.world, maze.start_xy, maze.goal_xy, PAPER, rng)
+    assert rng.bit_generator.state != np.random.default_rng(8).bit_generator.state
+    assert not any("not needed by this route" in n for n in eager.notes)
+    assert lazy.nodes.tobytes() == eager.nodes.tobytes()
+    assert lazy.edge_pairs.tobytes() == eager.edge_pairs.tobytes()
+    assert lazy.edge_lengths_m.tobytes() == eager.edge_lengths_m.tobytes()
+    assert lazy.route == eager.route and lazy.route
+    assert not lazy.nodes.flags.writeable
+
+
 def test_route_is_a_graph_path_from_start_to_goal(paper_plan):
     route = paper_plan.route
     assert route[0] == 0 and route[-1] == len(paper_plan.nodes) - 1
     for a, b in itertools.pairwise(route):
         assert paper_plan.graph.has_edge(a, b)
+    # ... and a shortest one (networkx's Dijkstra on the same graph agrees).
+    graph = paper_plan.graph
+    length = sum(graph.edges[a, b]["weight"] for a, b in itertools.pairwise(route))
+    best = nx.dijkstra_path_length(graph, route[0], route[-1])
+    assert length == pytest.approx(best, rel=1e-12)
+    assert tuple(nx.dijkstra_path(graph, route[0], route[-1])) == route
 
 
 def test_paper_mode_stores_the_route_control_points(paper_plan):
@@ -178,11 +240,12 @@ def test_roadmap_bound_too_low(maze):
     tight = PlannerParams(shortcut=False, max_node_count=9)
     with pytest.raises(NoPathError, match="max_node_count"):
         plan(maze.world, maze.start_xy, maze.goal_xy, tight, np.random.default_rng(0))
-    # With shortcutting the path does not depend on the roadmap; the notes say it failed.
+    # With shortcutting the path does not depend on the roadmap (built on access, it leaves
+    # start and goal disconnected).
     result = plan(maze.world, maze.start_xy, maze.goal_xy, PlannerParams(max_node_count=9),
                   np.random.default_rng(0))  # fmt: skip
+    assert any("not needed by this route" in n for n in result.notes)
     assert result.route == ()
-    assert any("did not connect" in n for n in result.notes)
     assert result.ratio <= 1.05
 
 
