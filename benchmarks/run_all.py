@@ -12,6 +12,7 @@ averages before and after are printed with the table. A full run takes about 4 m
 from __future__ import annotations
 
 import argparse
+import gc
 import os
 import sys
 import time
@@ -337,6 +338,11 @@ def main() -> None:
     rows, seconds = [], {}
     for name in names:
         print(f"running {name} ...", file=sys.stderr, flush=True)
+        # What earlier benchmarks left alive (compiled models, environments, IR-SIM's world)
+        # moves out of the collector's reach, so that it does not slow the next one's garbage
+        # collections: each benchmark runs as if it were the first.
+        gc.collect()
+        gc.freeze()
         t = time.perf_counter()
         rows += RUNNERS[name]()
         seconds[name] = time.perf_counter() - t
