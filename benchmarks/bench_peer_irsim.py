@@ -153,8 +153,9 @@ def _irsim_steps(path: Path, steps: int) -> float:
     """CPU seconds for ``steps`` headless IR-SIM steps of the world in ``path`` (set-up
     excluded)."""
     irsim, _ = _irsim()
-    env = irsim.make(str(path), display=False, disable_all_plot=True)
     _quiet()
+    env = irsim.make(str(path), display=False, disable_all_plot=True)
+    _quiet()  # make sets its own sink up again
     try:
         t0 = _clock()
         for _ in range(steps):
