@@ -73,10 +73,7 @@ def table(rows: list[dict]) -> str:
     for r in rows:
         groups["all"].append(r)
         groups[f"{r['tracker']}+{r['avoider']}"].append(r)
-        # A world that could not be drawn has an error row without its [meta]: its mover count
-        # is the study's column.
-        movers = r["meta"]["movers"] if "meta" in r else r.get("generate.movers", "?")
-        groups[f"{r['study']}, {movers} mover(s)"].append(r)
+        groups[f"{r['study']}, {r['meta']['movers']} mover(s)"].append(r)
     lines = [
         "| episodes | n | goal % | no contact % | at-fault contacts | passive contacts "
         "| episodes with an at-fault contact | left arena | errors |",

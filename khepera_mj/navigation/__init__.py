@@ -2,8 +2,6 @@
 
 - :mod:`.perception`: readings to unexpected points, the known-map filter, the obstacle memory.
 - :mod:`.moving`: moving obstacles (motion estimate, swept region) and the yield.
-- :mod:`.tracks`: obstacle tracks (clusters, a constant-velocity filter, motion evidence).
-- :mod:`.passage`: the decision on the moving tracks' time windows (go, hurry, wait, back out).
 - :mod:`.reference`: the reference being followed, its clock, connectors, the goal approach.
 - :mod:`.avoidance`: when an avoidance starts and ends; the avoider's view.
 - :mod:`.progress`: stall and loop detection.
@@ -24,7 +22,6 @@ from khepera_mj.navigation.params import (
     AvoidanceParams,
     GoalApproachParams,
     NavigatorParams,
-    PassageParams,
     PerceptionParams,
     ProgressParams,
     RejoinParams,
@@ -41,7 +38,6 @@ __all__ = [
     "Navigator",
     "NavigatorParams",
     "NavigatorStep",
-    "PassageParams",
     "Percept",
     "PerceptionParams",
     "ProgressParams",

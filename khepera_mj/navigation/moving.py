@@ -4,9 +4,8 @@
 keeps the points that something moved through (a shuttle going back and forth leaves its
 line); :class:`MovingObstacles` owns both for the navigator. :class:`YieldDecision` is the
 yield's small state machine: ``NONE`` (nothing to yield to), ``HOLD`` (the reference waits
-short of where the path crosses the sweep; only with the passage decision off, see
-:class:`~khepera_mj.navigation.params.PassageParams`) and ``CROSS`` (across it in a hurry,
-behind the obstacle that has just gone by). Pure numpy.
+short of where the path crosses the sweep) and ``CROSS`` (across it in a hurry, behind the
+obstacle that has just gone by). Pure numpy.
 """
 
 from __future__ import annotations
@@ -29,12 +28,8 @@ class MotionEstimate:
     The nearest unexpected hit within ``range_m`` and the hits within ``cluster_m`` of it form
     a cluster; its centroid is tracked over ``window_s`` and its velocity is the least-squares
     slope. A jump of more than ``jump_m`` (another obstacle) restarts the track. Hits on a
-    static obstacle slide over its surface as the robot drives by (and sweep over it fast as
-    the robot turns), so only a velocity above ``moving_mps`` counts as motion, and only when
-    the cluster's hits, in ``evidence_periods`` periods of the last ``evidence_s``, lay where
-    an earlier ray saw through
-    (the ``intrusions`` of :meth:`update`, see :class:`~khepera_mj.navigation.tracks.RayHistory`):
-    something came into space seen free.
+    static obstacle slide over its surface as the robot drives by, at most about the robot's
+    own speed, so only a velocity above ``moving_mps`` counts as motion.
     """
 
     def __init__(
@@ -45,55 +40,32 @@ class MotionEstimate:
         min_span_s: float = 0.15,
         jump_m: float = 0.2,
         moving_mps: float = 0.2,
-        evidence_s: float = 1.0,
-        evidence_periods: int = 2,
     ) -> None:
         self.range_m, self.cluster_m = range_m, cluster_m
         self.window_s, self.min_span_s = window_s, min_span_s
         self.jump_m, self.moving_mps = jump_m, moving_mps
-        self.evidence_s, self.evidence_periods = evidence_s, evidence_periods
         self.reset()
 
     def reset(self) -> None:
         """Forgets the track."""
         self._times: list[float] = []
         self._centres: list[np.ndarray] = []
-        self._intruded_s: list[float] = []
 
     def update(
-        self,
-        time_s: float,
-        points: np.ndarray,
-        xy: np.ndarray,
-        intrusions: np.ndarray | None = None,
+        self, time_s: float, points: np.ndarray, xy: np.ndarray
     ) -> tuple[np.ndarray | None, np.ndarray | None]:
-        """Adds this period's unexpected hits; returns (cluster points, velocity) if moving.
-
-        Args:
-            time_s: Episode time (s).
-            points: This period's unexpected hits (N, 2), world frame (m).
-            xy: The robot's position (m).
-            intrusions: Which hits lie where an earlier ray saw through (bool, N); ``None``
-                takes a fast cluster for a moving one without that evidence.
-        """
+        """Adds this period's unexpected hits; returns (cluster points, velocity) if moving."""
         distance = np.hypot(*(points - xy).T) if len(points) else np.zeros(0)
         within = distance <= self.range_m
         near = points[within]
         if len(near) == 0:
             self._times, self._centres = [], []
-            self._intruded_s = []
             return None, None
         nearest = near[int(np.argmin(distance[within]))]
-        member = np.hypot(*(near - nearest).T) <= self.cluster_m
-        cluster = near[member]
+        cluster = near[np.hypot(*(near - nearest).T) <= self.cluster_m]
         centre = cluster.mean(axis=0)
         if self._centres and np.hypot(*(centre - self._centres[-1])) > self.jump_m:
             self._times, self._centres = [], []
-            self._intruded_s = []
-        if intrusions is None or np.asarray(intrusions, dtype=bool)[within][member].any():
-            self._intruded_s.append(time_s)
-        while self._intruded_s and self._intruded_s[0] < time_s - self.evidence_s:
-            self._intruded_s.pop(0)
         self._times.append(time_s)
         self._centres.append(centre)
         while self._times[0] < time_s - self.window_s:
@@ -104,8 +76,7 @@ class MotionEstimate:
         t = np.asarray(self._times) - self._times[0]
         c = np.asarray(self._centres)
         velocity = np.polyfit(t, c, 1)[0]
-        evidence = intrusions is None or len(self._intruded_s) >= self.evidence_periods
-        if np.hypot(*velocity) < self.moving_mps or not evidence:
+        if np.hypot(*velocity) < self.moving_mps:
             return None, None
         return cluster, velocity
 
@@ -248,8 +219,6 @@ class MovingObstacles:
             p.motion_min_span_s,
             p.motion_jump_m,
             p.motion_min_mps,
-            p.motion_evidence_s,
-            p.motion_evidence_periods,
         )
         self.reset()
 
@@ -264,15 +233,10 @@ class MovingObstacles:
         self.last_motion_s = -np.inf
 
     def update(
-        self,
-        time_s: float,
-        seen: np.ndarray,
-        xy: np.ndarray,
-        intrusions: np.ndarray | None = None,
+        self, time_s: float, seen: np.ndarray, xy: np.ndarray
     ) -> tuple[np.ndarray | None, np.ndarray | None]:
-        """This period's unexpected hits (and which lie in space seen free, see
-        :meth:`MotionEstimate.update`): the cluster seen moving and its velocity, if any."""
-        points, velocity = self.motion.update(time_s, seen, xy, intrusions)
+        """This period's unexpected hits: the cluster seen moving and its velocity, if any."""
+        points, velocity = self.motion.update(time_s, seen, xy)
         if points is not None:
             self.last_motion_s = time_s
         return points, velocity
@@ -434,35 +398,22 @@ class YieldDecision:
             return True
         return False
 
-    def approach(
-        self,
-        crossing: Crossing,
-        s_now: float,
-        step_m: float,
-        time_s: float,
-        s_robot_m: float | None = None,
-        may_hold: bool = True,
-    ) -> bool:
+    def approach(self, crossing: Crossing, s_now: float, step_m: float, time_s: float) -> bool:
         """Tracking towards the sweep: cross it if the obstacle has just gone by (or the
-        reference, or the robot, is already in it), else hold where the path meets it.
+        reference is already in it), else hold where the path meets it.
 
         Args:
             crossing: The crossing ahead.
             s_now: The reference point's arc length.
             step_m: How far the reference moves this period.
             time_s: Episode time (s).
-            s_robot_m: The arc length of the path point nearest the robot, if known: a robot
-                already past where the path meets the sweep (a reference held back behind
-                it) would hold inside the sweep, on the obstacle's line; it crosses instead.
-            may_hold: ``False``: cross in any case (another part decides whether to wait).
 
         Returns:
             Whether to hold (the reference then waits at ``crossing.s_enter_m``).
         """
         if s_now + step_m < crossing.s_enter_m:
             return False
-        inside = max(s_now, -np.inf if s_robot_m is None else s_robot_m) >= crossing.s_enter_m
-        if inside or not may_hold or self.gone_by(crossing, time_s):
+        if s_now >= crossing.s_enter_m or self.gone_by(crossing, time_s):
             self._start_cross(crossing)
             return False
         self.state = YieldState.HOLD

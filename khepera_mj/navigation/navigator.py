@@ -4,12 +4,10 @@ Each control period :meth:`Navigator.step` perceives (:mod:`.perception`), decid
 :class:`Mode` with hysteresis, and acts: the tracker against the reference sampled at the
 reference clock (:mod:`.reference`), or the avoider on the nearest unexpected point
 (:mod:`.avoidance`), or a turn in place, or a hold for an obstacle seen moving
-(:mod:`.moving`), or the decision on the moving tracks' time windows: go, hurry, wait short
-of a mover's corridor or back out of it (:mod:`.passage`). Beyond the paper, a watchdog
-(:mod:`.progress`) replans from where the robot is (:mod:`.replanner`) when it stalls or goes
-round an obstacle back onto its own track. The safety shield filters the command afterwards
-(:class:`khepera_mj.safety.SafetyShield`). Pure numpy: it reads poses and rangefinder
-distances, never MuJoCo.
+(:mod:`.moving`). Beyond the paper, a watchdog (:mod:`.progress`) replans from where the robot
+is (:mod:`.replanner`) when it stalls or goes round an obstacle back onto its own track. The
+safety shield filters the command afterwards (:class:`khepera_mj.safety.SafetyShield`). Pure
+numpy: it reads poses and rangefinder distances, never MuJoCo.
 """
 
 from __future__ import annotations
@@ -26,7 +24,6 @@ from khepera_mj.geometry import KHEPERA_IV, RobotGeometry
 from khepera_mj.navigation.avoidance import AvoidanceTrigger, exit_rule_of
 from khepera_mj.navigation.moving import MovingObstacles, YieldDecision, YieldState
 from khepera_mj.navigation.params import NavigatorParams
-from khepera_mj.navigation.passage import Passage, PassageDecision, decide_passage
 from khepera_mj.navigation.perception import Percept, Perception
 from khepera_mj.navigation.progress import LoopDetector, ProgressChecker
 from khepera_mj.navigation.reference import Alignment, ReferenceFollower
@@ -43,9 +40,8 @@ class Mode(enum.IntEnum):
     """What the navigator is doing; its integer value is what the task observes.
 
     ``TRACKING``, ``ALIGNING`` (turning in place before tracking resumes) and ``CROSSING``
-    (tracking faster across a moving obstacle's sweep, or a mover's corridor before it comes)
-    follow the reference; ``AVOIDING`` (the avoider drives) and ``YIELDING`` (holding for a
-    moving obstacle, or backing out of its corridor) leave it waiting.
+    (tracking faster across a moving obstacle's sweep) follow the reference; ``AVOIDING`` (the
+    avoider drives) and ``YIELDING`` (holding for a moving obstacle) leave it waiting.
     """
 
     TRACKING = 0
@@ -205,8 +201,6 @@ class Navigator:
         self.loops.stop()
         self.mode = Mode.TRACKING
         self._avoid_since_s = 0.0
-        self.passage = PassageDecision(Passage.CLEAR)
-        self._passage_held = False  # the reference at rest at the passage's waiting point
         _reset(self.tracker)
         _reset(self.avoider)
 
@@ -287,14 +281,9 @@ class Navigator:
         crossing = yielding.crossing(ref.path, ref.path_s, s_now, sweep) if len(sweep) else None
         yielding.update_cross(crossing, s_now)
         at_goal = np.hypot(*(xy - self.goal_xy_m)) < self.goal_tolerance_m
-        if not at_goal:
-            family = self._pass(xy, percept, s_now, current.v_mps * dt_s, family)
         if at_goal:
             yielding.release()
-            self.passage = PassageDecision(Passage.CLEAR)
             family = Mode.ARRIVED
-        elif self.passage_holds:
-            pass
         elif yielding.holding:
             if yielding.update_hold(crossing, time_s, self.moving):
                 family = Mode.TRACKING
@@ -302,23 +291,12 @@ class Navigator:
             family is Mode.TRACKING
             and crossing is not None
             and yielding.state is YieldState.NONE
-            and self.passage.passage.goes  # not on the way to a waiting point
-            and yielding.approach(
-                crossing,
-                s_now,
-                current.v_mps * dt_s,
-                time_s,
-                self._robot_arclength(xy, s_now),
-                # With the passage decision on, waiting for movers is its business (on the
-                # tracks' time windows, outside their corridors); the sweep of a mover's
-                # past passes is crossed in a hurry, never waited on.
-                may_hold=not self.params.passage.enabled,
-            )
+            and yielding.approach(crossing, s_now, current.v_mps * dt_s, time_s)
         ):
             ref.wait_at(crossing.s_enter_m)  # hold where the path meets the sweep
             family = Mode.AVOIDING
         rim, bearing = self.trigger.polar(pose, memory)
-        if yielding.holding or self.passage_holds or family is Mode.ARRIVED:
+        if yielding.holding or family is Mode.ARRIVED:
             pass
         elif family is Mode.TRACKING and ref.aligning is Alignment.NONE:
             ahead = ref.path_between(s_now, s_now + self.params.avoidance.lookahead_m)
@@ -357,73 +335,6 @@ class Navigator:
                 _reset(self.tracker)
         return family
 
-    @property
-    def passage_holds(self) -> bool:
-        """Whether the robot waits short of a mover's corridor (the reference at rest at the
-        waiting point) or backs out of it."""
-        passage = self.passage.passage
-        return passage is Passage.BACK or (passage is Passage.WAIT and self._passage_held)
-
-    def _robot_arclength(self, xy: np.ndarray, s_now: float) -> float:
-        """The arc length of the path point nearest the robot, within ``lookahead_m`` of the
-        reference point (m)."""
-        ref, reach = self.reference, self.params.passage.lookahead_m
-        i0, i1 = np.searchsorted(ref.path_s, (s_now - reach, s_now + reach))
-        window = ref.path[i0 : max(i1, i0 + 1)]
-        k = int(np.argmin(np.hypot(*(window - xy).T)))
-        return float(ref.path_s[i0 + k])
-
-    def _pass(
-        self, xy: np.ndarray, percept: Percept, s_now: float, step_m: float, family: Mode
-    ) -> Mode:
-        """The decision on the moving tracks' time windows (see :mod:`.passage`), while
-        tracking or holding for one: wait short of a corridor, or back out of it, with the
-        reference at rest at the waiting point (a reference still short of that point goes
-        on at its pace, ``step_m`` this period, up to it); go (hurrying, or at the
-        reference's pace) otherwise. Returns the mode family."""
-        p, ref = self.params.passage, self.reference
-        holding = self.passage_holds
-        following = family is Mode.TRACKING and ref.aligning is Alignment.NONE
-        if not p.enabled or not (following or holding):
-            if family is not Mode.TRACKING:
-                self.passage = PassageDecision(Passage.CLEAR)
-            return family
-        movers = percept.moving_tracks
-        if not movers:
-            decision = PassageDecision(Passage.CLEAR)
-        else:
-            s_robot = self._robot_arclength(xy, s_now)
-            i0, i1 = np.searchsorted(ref.path_s, (s_robot - p.behind_m, s_robot + p.lookahead_m))
-            keep = slice(i0, max(i1, i0 + 1), 2)
-            path, path_s = ref.path[keep], ref.path_s[keep]
-            trajectory = ref.trajectory
-            now = trajectory.time_at_arclength(s_robot)
-            times = np.array([trajectory.time_at_arclength(s) - now for s in path_s])
-            decision = decide_passage(
-                path, path_s, times, s_robot, movers, self.geometry.body_radius_m, p,
-                hurrying=self.passage.passage is Passage.HURRY,
-            )  # fmt: skip
-        self.passage = decision
-        if decision.passage is Passage.WAIT and s_now + step_m < decision.s_wait_m:
-            # The reference is short of the waiting point: it goes on at its own pace and
-            # stops there (set forward to the point at rest, it had the tracker race there
-            # and, released, race after it).
-            self._passage_held = False
-            if holding:  # the corridor moved on along the path: so does the reference
-                _reset(self.tracker)
-                return Mode.TRACKING
-            return family
-        if decision.passage in (Passage.WAIT, Passage.BACK):
-            self._passage_held = True
-            if not holding:
-                self.yielding.release()
-            ref.wait_at(decision.s_wait_m)
-            return Mode.AVOIDING
-        if holding:  # the corridor is clear of the path, or it may be crossed: go on
-            _reset(self.tracker)
-            return Mode.TRACKING
-        return family
-
     def _act(
         self,
         family: Mode,
@@ -437,24 +348,9 @@ class Navigator:
         """The command of the mode this period ends in."""
         if family is Mode.ARRIVED:
             return Mode.ARRIVED, WheelSpeeds(0.0, 0.0), None
-        if self.passage.passage is Passage.BACK:
-            # Out of the mover's corridor, backwards the way the robot came.
-            p = self.params.passage
-            behind = max(self._robot_arclength(pose[:2], s_now) - self.passage.s_wait_m, 0.0)
-            v = -min(p.back_speed_mps, p.back_gain_per_s * behind)
-            return (
-                Mode.YIELDING,
-                wheel_speeds_from_unicycle(v, 0.0, self.geometry.wheel_base_m),
-                None,
-            )
-        if self.yielding.holding or self.passage_holds:
-            # The reference waits short of the sweep or the mover's corridor, at rest. A
-            # tracker far from an at-rest reference drives at its top speed (the waiting point
-            # moves on as the mover's corridor does): the robot closes on it no faster than the
-            # reference's cruise speed, so that it stops there and does not run on into the
-            # corridor or the sweep.
-            wheels = self.tracker(pose, _at_rest(reference), dt_s)
-            return Mode.YIELDING, _no_faster(wheels, self.reference.trajectory.speed_mps), None
+        if self.yielding.holding:
+            # The reference waits where the path meets the sweep, at rest.
+            return Mode.YIELDING, self.tracker(pose, _at_rest(reference), dt_s), None
         if family is Mode.AVOIDING:
             rim, _ = self.trigger.polar(pose, percept.memory)
             obstacle = percept.memory[int(np.argmin(rim))]
@@ -475,11 +371,9 @@ class Navigator:
             # threat check is needed meanwhile.
             wheels = wheel_speeds_from_unicycle(0.0, turn, self.geometry.wheel_base_m)
             return Mode.ALIGNING, wheels, None
-        hurry = self.passage.passage is Passage.HURRY
-        if (self.yielding.crossing_now and self.passage.passage.goes) or hurry:
-            # Across the sweep in a hurry, behind the obstacle that has just gone by, or
-            # across a mover's corridor before it comes.
-            factor = self.params.passage.speed_factor if hurry else self.yielding.speed_factor
+        if self.yielding.crossing_now:
+            # Across the sweep in a hurry, behind the obstacle that has just gone by.
+            factor = self.yielding.speed_factor
             wheels = self.tracker(pose, _sped_up(reference, factor), dt_s)
             self.reference.advance(dt_s, factor)
             return Mode.CROSSING, wheels, None
@@ -497,7 +391,7 @@ class Navigator:
         obstacle: Bug1's test). The watch then starts again."""
         if not self.replanner.enabled:
             return False
-        holding = self.yielding.holding or self.passage_holds
+        holding = self.yielding.holding
         looped = family is Mode.AVOIDING and not holding and self.loops.check(pose[:2])
         if looped or holding:
             self.progress.reset()
@@ -516,23 +410,12 @@ class Navigator:
         _reset(self.tracker)
         events["replanned"] = True
         self.yielding.release()
-        self.passage = PassageDecision(Passage.CLEAR)
         _reset(self.avoider)
         return Mode.TRACKING
 
 
 def _at_rest(sample: TrajectorySample) -> TrajectorySample:
     return dataclasses.replace(sample, v_mps=0.0, w_radps=0.0, dv_mps2=0.0, dw_radps2=0.0)
-
-
-def _no_faster(wheels: WheelSpeeds, speed_mps: float) -> WheelSpeeds:
-    """The wheel speeds scaled down (both alike: the same curvature) so that the linear speed
-    is at most ``speed_mps`` (m/s)."""
-    v = 0.5 * (float(wheels[0]) + float(wheels[1]))
-    if abs(v) <= speed_mps:
-        return wheels
-    scale = speed_mps / abs(v)
-    return WheelSpeeds(scale * float(wheels[0]), scale * float(wheels[1]))
 
 
 def _sped_up(sample: TrajectorySample, factor: float) -> TrajectorySample:

@@ -239,10 +239,7 @@ class YieldParams:
         motion_window_s: ...tracked over this long...
         motion_min_span_s: ...once tracked for at least this long...
         motion_jump_m: ...restarting when its centre jumps this far...
-        motion_min_mps: ...and only a velocity above this counts as motion...
-        motion_evidence_s: ...when some of the cluster's hits lay, within this long, where an
-            earlier ray saw through (space seen free that something came into)...
-        motion_evidence_periods: ...in at least this many control periods.
+        motion_min_mps: ...and only a velocity above this counts as motion.
         sweep_memory_s: How long a point that something moved through is kept in the sweep.
         sweep_link_m: Swept points this close together belong to one obstacle's trace...
         sweep_min_points: ...which counts once it has this many points...
@@ -272,8 +269,6 @@ class YieldParams:
     motion_min_span_s: float = 0.15
     motion_jump_m: float = 0.2
     motion_min_mps: float = 0.2
-    motion_evidence_s: float = 1.0
-    motion_evidence_periods: int = 2
     sweep_memory_s: float = 20.0
     sweep_link_m: float = 0.3
     sweep_min_points: int = 5
@@ -290,49 +285,6 @@ class YieldParams:
 
     def __post_init__(self) -> None:
         check_fields(self, positive=("motion_window_s",), at_least={"speed_factor": 1.0})
-
-
-@dataclasses.dataclass(frozen=True)
-class PassageParams:
-    """Yielding to moving tracks on predicted time windows; read by
-    :func:`~khepera_mj.navigation.passage.decide_passage` and the navigator.
-
-    Attributes:
-        enabled: Decide on the movers' time windows; the sweep's yield then only crosses a
-            sweep in a hurry and never holds the robot at it (a sweep is where a mover went,
-            not where it will be: holding there kept robots on a shuttle's line, inside its
-            corridor, until it came back). ``False``: the sweep's yield alone.
-        horizon_s: How far ahead a mover's corridor is predicted (s).
-        margin_m: Clearance (m) added to a mover's seen extent and the robot's radius: the
-            corridor's half-width (the seen surface's centre lies short of the mover's own).
-        time_margin_s: The robot and a mover must be at a point at least this far apart in
-            time (s): the reference's pace is not the robot's (it starts from rest, it lags).
-        speed_factor: Hurrying across, the reference runs this many times faster.
-        buffer_m: The robot waits this far (m, arc length) short of where its path enters a
-            corridor.
-        lookahead_m: How far along the path ahead (m) corridors are looked for...
-        behind_m: ...and behind the robot, where it entered one it is in.
-        back_speed_mps: Top speed of backing out of a corridor (m/s)...
-        back_gain_per_s: ...proportional to the arc length still to back (1/s).
-    """
-
-    enabled: bool = True
-    horizon_s: float = 6.0
-    margin_m: float = 0.06
-    time_margin_s: float = 1.0
-    speed_factor: float = 2.0
-    buffer_m: float = 0.03
-    lookahead_m: float = 0.8
-    behind_m: float = 0.4
-    back_speed_mps: float = 0.1
-    back_gain_per_s: float = 2.0
-
-    def __post_init__(self) -> None:
-        check_fields(
-            self,
-            positive=("horizon_s", "lookahead_m", "back_speed_mps", "back_gain_per_s"),
-            at_least={"speed_factor": 1.0},
-        )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -358,8 +310,7 @@ class TrackParams:
         moving_mps: A track moves when its speed is above this...
         moving_sigmas: ...and above this many standard deviations of its speed estimate...
         evidence_s: ...and some of its points lay, within this long, where a ray had seen
-            through within ``ray_window_s`` before (space seen free that it came into)...
-        evidence_periods: ...in at least this many control periods.
+            through within ``ray_window_s`` before (space seen free that it came into).
         ray_window_s: How long the rays are kept for that test (s).
     """
 
@@ -375,7 +326,6 @@ class TrackParams:
     moving_mps: float = 0.04
     moving_sigmas: float = 1.0
     evidence_s: float = 1.0
-    evidence_periods: int = 2
     ray_window_s: float = 0.6
 
     def __post_init__(self) -> None:
@@ -388,7 +338,7 @@ class TrackParams:
                 "accel_mps2",
                 "ray_window_s",
             ),
-            at_least={"confirm_hits": 1, "evidence_periods": 1},
+            at_least={"confirm_hits": 1},
         )
         if self.extent_gain > 1.0:
             raise ValueError(f"TrackParams.extent_gain: expected <= 1, got {self.extent_gain!r}")
@@ -474,8 +424,6 @@ class NavigatorParams:
         approach: The approach to the goal when the reference runs out.
         yield_: Moving obstacles and the yield to them (``yield`` in scenario files).
         tracks: Obstacle tracks (clustering, association, the constant-velocity filter).
-        passage: Yielding to moving tracks on predicted time windows (pass before, pass
-            behind, wait or back out of a mover's corridor).
         progress: Stall and loop detection.
         replan: Replanning after a stall.
         shield: The safety shield applied to the navigator's command (``enabled=False``
@@ -488,7 +436,6 @@ class NavigatorParams:
     approach: GoalApproachParams = GoalApproachParams()
     yield_: YieldParams = YieldParams()
     tracks: TrackParams = TrackParams()
-    passage: PassageParams = PassageParams()
     progress: ProgressParams = ProgressParams()
     replan: ReplanParams = ReplanParams()
     shield: ShieldParams = ShieldParams()  # noqa: RUF009 (frozen: sharing it is safe)

@@ -300,14 +300,11 @@ class Perception:
         return _columns((px.ravel(), py.ravel()))
 
     def _track(
-        self,
-        rays: tuple[np.ndarray, np.ndarray, np.ndarray],
-        seen: np.ndarray,
-        time_s: float,
-        intrusions: np.ndarray,
+        self, rays: tuple[np.ndarray, np.ndarray, np.ndarray], seen: np.ndarray, time_s: float
     ) -> tuple[Track, ...]:
         """Updates the obstacle tracks with this period's unexpected points, each marked when
         it lies where an earlier ray saw through; then keeps this period's rays (axes)."""
+        intrusions = self.rays.intrusions(seen, time_s)
         tracks = tuple(self.tracker.update(seen, time_s, intrusions))
         self.rays.add(*rays, time_s)
         return tracks
@@ -326,10 +323,7 @@ class Perception:
         unexpected = self.unexpected_mask(pose, ranges_m)
         seen = self.hit_points(pose, np.where(unexpected, ranges_m, np.inf))
         moving = self.moving
-        # Which hits lie where an earlier ray saw through: the evidence of motion (tracks and
-        # the motion estimate alike); without a tracker no rays are kept, and none is asked.
-        intrusions = None if self.rays is None else self.rays.intrusions(seen, time_s)
-        moving_points, moving_velocity = moving.update(time_s, seen, xy, intrusions)
+        moving_points, moving_velocity = moving.update(time_s, seen, xy)
         tracing = moving.tracing(time_s)
         sweep = moving.sweep
         carving = (moving_points is not None or tracing) and len(self.memory)
@@ -352,7 +346,7 @@ class Perception:
 
             self.memory.carve(pose, ranges_m, forget=swept if tracing else None, rays=rays)
         sweep.forget(time_s)
-        tracks = () if self.tracker is None else self._track(rays, seen, time_s, intrusions)
+        tracks = () if self.tracker is None else self._track(rays, seen, time_s)
         self.memory.remember(seen, time_s, xy)
         memory = self.memory.points
         if len(sweep):

@@ -18,10 +18,8 @@ Static and moving obstacles go through the same path: a static one is a track wh
 stays near zero. The centre of the seen surface also slides while the robot drives or turns past
 a static obstacle (its rays sweep along the surface), so a velocity alone does not prove motion:
 a track counts as *moving* when its speed is above ``moving_mps`` and ``moving_sigmas`` standard
-deviations of its estimate **and** some of its points, in at least ``evidence_periods`` periods
-of the last ``evidence_s``, lay where a ray had recently seen through (:class:`RayHistory`):
-something came into space seen free (once may be a ray that passed a static corner by a hair;
-a mover that comes into a ray stays in space the older rays of the window saw free).
+deviations of its estimate **and** some of its points, within the last ``evidence_s``, lay where
+a ray had recently seen through (:class:`RayHistory`): something came into space seen free.
 The filter is a few lines of numpy (no well-kept 2-D constant-velocity tracker fits a 13-ray
 robot better); the assignment is ``scipy.optimize.linear_sum_assignment``.
 
@@ -119,7 +117,7 @@ class _Filter:
         self.time_s = time_s  # the time the state refers to
         self.last_seen_s = time_s
         self.confirmed = False
-        self.intruded_s: list[float] = []  # when its points lay in space recently seen free
+        self.intruded_s = -np.inf  # when its points last lay in space recently seen free
 
     def predict(self, time_s: float, accel: float) -> None:
         dt = time_s - self.time_s
@@ -229,7 +227,7 @@ class ObstacleTracker:
                 if cost[r, c] <= gate[r, 0]:
                     self._filters[r].correct(centres[c], radii[c], time_s, p)
                     if intruded[clusters[c]].any():
-                        self._filters[r].intruded_s.append(float(time_s))
+                        self._filters[r].intruded_s = float(time_s)
                     assigned_clusters.add(int(c))
                     self._seen_ids.add(self._filters[r].track_id)
         kept = []
@@ -243,7 +241,7 @@ class ObstacleTracker:
             if c not in assigned_clusters:
                 f = _Filter(self._next_id, centres[c], radii[c], time_s, p)
                 if intruded[clusters[c]].any():
-                    f.intruded_s.append(float(time_s))
+                    f.intruded_s = float(time_s)
                 self._next_id += 1
                 self._filters.append(f)
                 self._seen_ids.add(f.track_id)
@@ -264,7 +262,7 @@ class ObstacleTracker:
             f.confirmed
             and speed > p.moving_mps
             and speed > p.moving_sigmas * sigma
-            and _recent(f.intruded_s, self._time_s - p.evidence_s) >= p.evidence_periods
+            and self._time_s - f.intruded_s <= p.evidence_s
         )
         return Track(
             track_id=f.track_id,
@@ -279,49 +277,26 @@ class ObstacleTracker:
         )
 
 
-def _recent(times_s: list[float], since_s: float) -> int:
-    """How many of the times (increasing) are at or after ``since_s``; older ones are dropped
-    from the list."""
-    while times_s and times_s[0] < since_s:
-        times_s.pop(0)
-    return len(times_s)
-
-
 class RayHistory:
     """The rays of the last ``window_s``: which new points lie where a ray saw through.
 
-    A point that lies on an earlier ray, more than ``short_m`` short of where that ray ended
-    (its hit, or its range when it saw nothing), and was seen at least ``min_age_s`` after it,
-    is in space that ray saw free: whatever is there now came in.
-
-    "On the ray" is within ``across_m`` of its line, within ``spread_rad`` of it as seen from
-    its origin, *and* within ``grazing_rad`` of it as seen from its end. A ray that grazes a
-    static surface passes close to the surface's points short of its hit (within 1.5 cm over
-    9 cm at 10 deg), and one that passes a crate's corner near the robot passes close to the
-    corner, which a later ray hits: a fixed distance alone takes a wall driven along at a
-    shallow angle, or a corner turned at, for something that came into free space. Seen from
-    the hit, a grazed surface's points lie at the grazing angle off the ray, and a corner seen
-    from the origin lies at an angle off it too; a mover that steps into a ray lies on it.
+    A point that lies within ``across_m`` of an earlier ray, more than ``short_m`` short of
+    where that ray ended (its hit, or its range when it saw nothing), and was seen at least
+    ``min_age_s`` after it, is in space that ray saw free: whatever is there now came in.
 
     Args:
         window_s: How long rays are kept (s).
         min_age_s: How old a ray must be to count (s): a ray of the same period proves nothing.
         across_m: Distance (m) from the ray's line within which a point lies on it...
-        short_m: ...how far short of the ray's end it must be (m): range noise...
-        spread_rad: ...the largest angle (rad) between the ray and the line from its origin to
-            the point (a turning robot's rays sweep: 0.02 rad is 0.2 rad/s over 0.1 s)...
-        grazing_rad: ...and the largest angle (rad) between the ray and the line from its end
-            to the point (the shallowest incidence taken for a surface the ray hit).
+        short_m: ...and how far short of the ray's end it must be (m): range noise.
     """
 
     def __init__(
-        self, window_s: float, min_age_s: float = 0.1, across_m: float = 0.01,
-        short_m: float = 0.03, spread_rad: float = 0.02, grazing_rad: float = 0.05,
+        self, window_s: float, min_age_s: float = 0.1, across_m: float = 0.015,
+        short_m: float = 0.03,
     ) -> None:  # fmt: skip
         self.window_s, self.min_age_s = float(window_s), float(min_age_s)
         self.across_m, self.short_m = float(across_m), float(short_m)
-        self.spread_tan = float(np.tan(spread_rad))
-        self.grazing_tan = float(np.tan(grazing_rad))
         self.clear()
 
     def clear(self) -> None:
@@ -362,8 +337,5 @@ class RayHistory:
         rel = points[None, :, :] - o[:, None, :]
         along = (rel * d[:, None, :]).sum(axis=2)
         across = np.abs(rel[..., 0] * d[:, None, 1] - rel[..., 1] * d[:, None, 0])
-        short = reach[:, None] - along
-        inside = (along > 0.0) & (short > self.short_m)
-        tolerance = np.minimum(self.spread_tan * along, self.grazing_tan * short)
-        on_ray = across < np.minimum(self.across_m, tolerance)
-        return (on_ray & inside).any(axis=0)
+        inside = (along > 0.0) & (along < reach[:, None] - self.short_m)
+        return ((across < self.across_m) & inside).any(axis=0)

@@ -51,8 +51,7 @@ BUILTIN_EPISODES = tuple(
 )
 JITTER = (("disturbances.obstacle_jitter", 0.15),)
 MOVED_EPISODES = (
-    # paper-s3 with the crates moved: smc + wall-following (seed 2) and kanayama +
-    # wall-following (seed 6) replan; the fuzzy pair (seed 3) gets through without.
+    # paper-s3 with the crates moved: each of these replans at least once.
     Episode("paper-s3", "fuzzy", "fuzzy", seed=3, overrides=JITTER),
     Episode("paper-s3", "smc", "wall-following", seed=2, overrides=JITTER),
     Episode("paper-s3", "kanayama", "wall-following", seed=6, overrides=JITTER),

@@ -72,12 +72,7 @@ def _entries_while_tracking(result, tolerance_m: float) -> int:
 # there: (tracker, avoider, scenario) -> {"goal", "contact", "inflated"}. Any other failure,
 # anywhere, fails the test. Empty since the Kanayama tracker's approach-angle bound (the last
 # entry was kanayama + fuzzy on paper-s1: pinned at the crate, goal at 116 s of 120).
-KNOWN_GAPS: dict[tuple[str, str, str], set[str]] = {
-    # Branch movers (2026-12-15): one tracking step, right after a turn in place between two
-    # avoidances at (1.75, 1.56), reaches 0.1098 m from a known wall where the inflated region
-    # less the 1 cm tolerance is 0.11 m (0.1 mm too deep); the goal is reached, no contact.
-    ("fuzzy", "fuzzy", "paper-s3"): {"inflated"},
-}
+KNOWN_GAPS: dict[tuple[str, str, str], set[str]] = {}
 
 
 @pytest.mark.parametrize(
@@ -105,21 +100,19 @@ def test_builtin_scenarios_reach_the_goal_without_contact(name, tracker, avoider
         pytest.xfail(f"known gap: {'; '.join(failed.values())}")
 
 
-_MOVED = Episode("paper-s3", "smc", "wall-following", seed=2, overrides=JITTER)
+_MOVED = Episode("paper-s3", "fuzzy", "fuzzy", seed=3, overrides=JITTER)
 
 
 @pytest.mark.parametrize("moved", [shared(_MOVED)])
 def test_a_robot_stuck_at_a_moved_obstacle_replans_and_reaches_the_goal(moved):
-    # Seed 2 moves paper-s3's unexpected obstacles along the route: without replanning the SMC
-    # + wall-following pair does not reach the goal in the episode's time; with it (the golden
-    # run, shared with test_golden_metrics) it plans round them and does, without contact.
-    # (The fuzzy pair's seed-3 run, the case until the movers branch, now gets through
-    # without a replan.)
+    # Seed 3 moves paper-s3's unexpected obstacles along the route: without replanning the
+    # fuzzy pair does not reach the goal in the episode's time; with it (the golden run, shared
+    # with test_golden_metrics) it plans round them and does, without contact.
     stuck = evaluate(
         "paper-s3",
-        tracker="smc",
-        avoider="wall-following",
-        seed=2,
+        tracker="fuzzy",
+        avoider="fuzzy",
+        seed=3,
         overrides={**dict(JITTER), "navigator.replan": False},
     )
     assert not stuck.metrics["reached_goal"] and stuck.metrics["replans"] == 0
@@ -291,10 +284,9 @@ def test_reward_is_progress_along_the_reference_without_jumps(name, avoider):
 
 
 def test_yielding_to_the_moving_obstacle_avoids_contact_on_scenario_4():
-    """By default the robot yields to the shuttle (the passage decision on its track waits
-    outside its corridor; the sweep it leaves is crossed in a hurry); without the yield,
-    reactive avoidance alone is caught by it (on the unsmoothed route: on the smoothed one,
-    timed differently, it happens to slip through)."""
+    """By default the robot waits where its path meets the shuttle's sweep and crosses once the
+    shuttle has gone by; without the yield, reactive avoidance alone is caught by it (on the
+    unsmoothed route: on the smoothed one, timed differently, it happens to slip through)."""
     result = evaluate("paper-s4", tracker="smc", avoider="fuzzy")
     m = result.metrics
     assert m["reached_goal"] and m["collisions"] == 0

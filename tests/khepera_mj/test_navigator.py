@@ -23,7 +23,7 @@ from khepera_mj.navigation.moving import YieldState
 from khepera_mj.navigation.reference import Alignment
 from planners.roadmap import PlannerParams
 from planners.trajectory import ReferenceTrajectory
-from planners.world import Box, Circle, WorldMap, distance_to_polyline
+from planners.world import Box, WorldMap, distance_to_polyline
 
 WORLD = WorldMap(3.0, 2.0, (Box(1.4, 0.0, 1.6, 0.6),))
 R = KHEPERA_IV.body_radius_m
@@ -190,11 +190,8 @@ def test_a_clear_ahead_hand_back_with_a_clear_way_back_just_resumes():
 
 def test_a_hold_on_a_sweep_where_nothing_moves_any_more_ends_after_the_patience():
     # A trace across the path at x = 1.3, as a shuttle would leave it: the robot tracks up to
-    # the yield distance (0.2 m) short of it and holds there (the sweep's yield alone: with
-    # the passage decision on, the sweep is crossed, never waited on; see the next test).
-    params = NavigatorParams()
-    params = dataclasses.replace(params, passage=dataclasses.replace(params.passage, enabled=False))
-    nav = straight_navigator(params=params)
+    # the yield distance (0.2 m) short of it and holds there.
+    nav = straight_navigator()
     trace = np.column_stack((np.full(8, 1.3), np.linspace(0.7, 1.3, 8)))
     nav.moving.sweep.add(trace, time_s=0.0)
     nav.moving.last_motion_s = 0.0
@@ -213,23 +210,6 @@ def test_a_hold_on_a_sweep_where_nothing_moves_any_more_ends_after_the_patience(
     out = nav.step(pose, no_echo(), patience + 0.1, 0.02)
     assert out.mode is Mode.TRACKING and nav.yielding.state is YieldState.NONE
     assert len(nav.moving.sweep) == 0
-
-
-def test_with_the_passage_decision_on_a_sweep_is_crossed_in_a_hurry_never_waited_on():
-    # The same trace: waiting for movers is the passage decision's (on the moving tracks,
-    # none here); the sweep of a mover's past passes makes the robot cross it, faster.
-    nav = straight_navigator()
-    trace = np.column_stack((np.full(8, 1.3), np.linspace(0.7, 1.3, 8)))
-    nav.moving.sweep.add(trace, time_s=0.0)
-    nav.moving.last_motion_s = 0.0
-    at_arclength(nav, 0.79)
-    pose = np.array([1.09, 1.0, 0.0])
-    modes = []
-    for k in range(50):
-        out = nav.step(pose, no_echo(), 0.02 * (k + 1), 0.02)
-        modes.append(out.mode)
-        assert not nav.yielding.holding
-    assert Mode.CROSSING in modes and Mode.YIELDING not in modes
 
 
 def test_mode_families_are_the_papers_three_modes():
@@ -369,101 +349,3 @@ def test_navigator_params_are_checked_by_group():
         Navigator(straight_navigator().trajectory, WORLD, None, Avoider(), (2.7, 1.0), 0.0)
     params = NavigatorParams()
     assert dataclasses.replace(params.yield_, patience_s=3.0).patience_s == 3.0
-
-
-def _drive(pose: np.ndarray, wheels: WheelSpeeds, dt: float) -> np.ndarray:
-    v, w = unicycle_from_wheel_speeds(wheels, L)
-    heading = pose[2] + 0.5 * w * dt
-    return np.array(
-        [
-            pose[0] + v * dt * math.cos(heading),
-            pose[1] + v * dt * math.sin(heading),
-            pose[2] + w * dt,
-        ]
-    )
-
-
-def test_the_robot_backs_out_of_a_crossing_movers_corridor_and_goes_on_behind_it():
-    """A drum (0.05 m radius) crossing the straight path at x = 1.2 (0.1 m/s, +y) comes into
-    the robot's forward rays 0.4 m ahead: its corridor covers the path where the robot is, so
-    the navigator backs out (the passage BACK, mode YIELDING), never touches it, waits only
-    outside its corridor, and goes on behind it to the goal."""
-    from controllers.kanayama import KanayamaTracker
-    from khepera_mj.navigation.passage import Passage
-
-    line = np.linspace((0.3, 1.0), (2.7, 1.0), 6)
-    trajectory = ReferenceTrajectory.from_control_points(line, speed_mps=0.15)
-    known = WorldMap(3.0, 2.0, ())
-    nav = Navigator(trajectory, known, KanayamaTracker(), Avoider(), goal_xy_m=(2.7, 1.0))
-    layout = KHEPERA_IV.sensors
-    pose, dt, radius = np.array([0.3, 1.0, 0.0]), 0.05, 0.05
-    passages, modes, gaps = [], [], []
-    for k in range(int(40 / dt)):
-        t = k * dt
-        drum_y = 0.62 + 0.1 * t  # its centre is on the path (y = 1) at 3.8 s
-        world = WorldMap(3.0, 2.0, (Circle(1.2, drum_y, radius),))
-        bearing = pose[2] + layout.angles_rad
-        directions = np.column_stack((np.cos(bearing), np.sin(bearing)))
-        ranges = world.raycast(pose[:2] + layout.rim_radius_m * directions, directions)
-        ranges = np.where(ranges <= layout.max_ranges_m, ranges, np.inf)
-        step = nav.step(pose, ranges, t, dt)
-        passages.append(nav.passage.passage)
-        modes.append(step.mode)
-        if step.arrived:
-            break
-        gaps.append(float(np.hypot(pose[0] - 1.2, pose[1] - drum_y)) - R - radius)
-        if nav.passage.passage is Passage.WAIT and abs(nav.reference.sample().v_mps) < 1e-9:
-            assert abs(pose[0] - 1.2) > radius + R  # waiting outside the drum's corridor
-        pose = _drive(pose, step.wheels, dt)
-    assert Passage.BACK in passages
-    assert any(mode is Mode.YIELDING for mode in modes)
-    assert min(gaps) > 0.0
-    assert step.arrived
-
-
-def _crossing_drum_run(drum_x: float, drum_y0: float, speed_mps: float, seconds: float):
-    """A Kanayama-tracked robot on a straight path (0.3 -> 2.7 m at y = 1, 0.15 m/s) and a
-    drum (0.05 m) crossing it at ``drum_x`` along +y: (navigator, [(pose, step, drum_y)])."""
-    from controllers.kanayama import KanayamaTracker
-
-    line = np.linspace((0.3, 1.0), (2.7, 1.0), 6)
-    trajectory = ReferenceTrajectory.from_control_points(line, speed_mps=0.15)
-    nav = Navigator(
-        trajectory, WorldMap(3.0, 2.0, ()), KanayamaTracker(), Avoider(), goal_xy_m=(2.7, 1.0)
-    )
-    layout = KHEPERA_IV.sensors
-    pose, dt, log = np.array([0.3, 1.0, 0.0]), 0.05, []
-    for k in range(int(seconds / dt)):
-        t = k * dt
-        drum_y = drum_y0 + speed_mps * t
-        world = WorldMap(3.0, 2.0, (Circle(drum_x, drum_y, 0.05),))
-        bearing = pose[2] + layout.angles_rad
-        directions = np.column_stack((np.cos(bearing), np.sin(bearing)))
-        ranges = world.raycast(pose[:2] + layout.rim_radius_m * directions, directions)
-        ranges = np.where(ranges <= layout.max_ranges_m, ranges, np.inf)
-        step = nav.step(pose, ranges, t, dt)
-        log.append((pose, step, drum_y, nav.passage))
-        if step.arrived:
-            break
-        pose = _drive(pose, step.wheels, dt)
-    return nav, log
-
-
-def test_waiting_for_a_mover_the_robot_closes_on_its_waiting_point_at_cruise_speed_at_most():
-    """A drum (0.15 m/s) crossing the path at x = 1.3: the passage decision waits short of its
-    corridor, a point ahead of where the robot stands; the tracker, shown that point at rest,
-    drives at more than the cruise speed (0.161 m/s here without the cap, up to its top speed
-    when the point is far) and would run on into the corridor. The robot closes on it no
-    faster than the reference's cruise speed, never touches the drum and reaches the goal."""
-    from khepera_mj.navigation.passage import Passage
-
-    nav, log = _crossing_drum_run(drum_x=1.3, drum_y0=0.3, speed_mps=0.15, seconds=25.0)
-    waiting = [(pose, step, y) for pose, step, y, passage in log if passage.passage is Passage.WAIT]
-    assert waiting, "the robot never waited for the drum"
-    cruise = nav.trajectory.speed_mps
-    for _pose, step, _drum_y in waiting:
-        v, _ = unicycle_from_wheel_speeds(step.wheels, L)
-        assert v <= cruise + 1e-9
-    gaps = [np.hypot(pose[0] - 1.3, pose[1] - drum_y) - 0.05 - R for pose, _, drum_y, _ in log]
-    assert min(gaps) > 0.0
-    assert log[-1][1].arrived

@@ -157,115 +157,13 @@ def test_ray_history_finds_points_in_space_seen_free():
     assert rays.intrusions(points, 0.7).tolist() == [False] * 4  # forgotten
 
 
-def test_ray_history_takes_no_surface_a_ray_grazes_for_space_seen_free():
-    """A ray that grazes a wall at 10 deg passes within 1.5 cm of the wall's points over 9 cm
-    short of its hit: they lie at the grazing angle off it, seen from the hit, and are not
-    in space it saw free; a point on the ray as far short is."""
-    from khepera_mj.navigation.tracks import RayHistory
-
-    rays = RayHistory(window_s=0.6)
-    grazing = np.radians(10.0)
-    # The wall: the line through (1, 0) at 10 deg to the ray along +x, which hits it there.
-    rays.add(np.zeros((1, 2)), np.array([[1.0, 0.0]]), np.array([1.0]), 0.0)
-    wall = np.array([1.0, 0.0]) - np.outer([0.04, 0.06, 0.08], [np.cos(grazing), np.sin(grazing)])
-    assert rays.intrusions(wall, 0.3).tolist() == [False] * 3
-    on_ray = np.array([[0.94, 0.0], [0.8, 0.001]])
-    assert rays.intrusions(on_ray, 0.3).tolist() == [True, True]
-
-
-def _scan(world, pose, layout):
-    """The robot's rangefinder readings in ``world`` (from the rim, inf beyond range)."""
-    bearing = pose[2] + layout.angles_rad
-    directions = np.column_stack((np.cos(bearing), np.sin(bearing)))
-    origins = pose[:2] + layout.rim_radius_m * directions
-    ranges = world.raycast(origins, directions)
-    return np.where(ranges <= layout.max_ranges_m, ranges, np.inf)
-
-
-@pytest.mark.parametrize("heading_deg", [0.0, 8.0, -12.0])
-def test_static_obstacles_driven_past_and_turned_at_give_no_moving_track(heading_deg):
-    """Driving past unexpected crates at shallow angles and turning in place next to them:
-    the seen surfaces slide, rays graze the crates' sides and corners, and nothing moves."""
-    from khepera_mj.geometry import KHEPERA_IV
-    from khepera_mj.navigation.moving import MovingObstacles
-    from khepera_mj.navigation.params import PerceptionParams, YieldParams
-    from khepera_mj.navigation.perception import Perception
-    from planners.world import Box, WorldMap
-
-    known = WorldMap(3.0, 2.0, ())
-    crates = (Box(1.0, 0.62, 1.3, 0.8), Box(1.7, 1.15, 1.85, 1.3), Box(2.2, 0.5, 2.35, 0.7))
-    world = WorldMap(3.0, 2.0, crates)
-    layout = KHEPERA_IV.sensors
-    perception = Perception(
-        known, layout, PerceptionParams(), MovingObstacles(YieldParams()),
-        ObstacleTracker(TrackParams()),
-    )  # fmt: skip
-    heading = np.radians(heading_deg)
-    xy, t, dt = np.array([0.3, 1.0 - 0.12 * np.tan(heading) * 10]), 0.0, 0.05
-    moving = []
-    for k in range(260):
-        if 100 <= k < 140:  # a turn in place at 1 rad/s beside the first crate
-            heading += 1.0 * dt
-        else:
-            xy = xy + 0.12 * dt * np.array([np.cos(heading), np.sin(heading)])
-        pose = np.array([*xy, heading])
-        percept = perception.perceive(pose, _scan(world, pose, layout), t)
-        moving += [track.track_id for track in percept.moving_tracks]
-        assert percept.moving_points is None
-        t += dt
-    assert moving == []
-
-
-def test_a_crate_that_crosses_in_front_of_the_robot_is_a_moving_track():
-    """The same perception sees a crate that comes into its rays as a moving track (a face
-    sliding along itself shows no motion to a ray: this one also comes nearer)."""
-    from khepera_mj.geometry import KHEPERA_IV
-    from khepera_mj.navigation.moving import MovingObstacles
-    from khepera_mj.navigation.params import PerceptionParams, YieldParams
-    from khepera_mj.navigation.perception import Perception
-    from planners.world import Box, WorldMap
-
-    known = WorldMap(3.0, 2.0, ())
-    layout = KHEPERA_IV.sensors
-    perception = Perception(
-        known, layout, PerceptionParams(), MovingObstacles(YieldParams()),
-        ObstacleTracker(TrackParams()),
-    )  # fmt: skip
-    pose, dt = np.array([0.5, 1.0, 0.0]), 0.05
-    seen_moving = []
-    for k in range(40):  # a 0.1 m crate crossing ahead, from below and towards the robot
-        x, y = 0.9 - 0.08 * k * dt, 0.8 + 0.12 * k * dt
-        world = WorldMap(3.0, 2.0, (Box(x, y, x + 0.1, y + 0.1),))
-        percept = perception.perceive(pose, _scan(world, pose, layout), k * dt)
-        seen_moving += [track.velocity_mps for track in percept.moving_tracks]
-    assert seen_moving, "the crossing crate was never a moving track"
-    assert np.median([v[0] for v in seen_moving]) < -0.04  # coming nearer (-x)
-
-
-@pytest.mark.parametrize(("intruded_periods", "moving"), [(1, False), (2, True)])
-def test_a_fast_track_moves_only_with_evidence_in_evidence_periods(intruded_periods, moving):
-    """One period of evidence may be a ray that passed a static corner by a hair; a mover
-    that came into the rays gives it in several."""
-    rng = np.random.default_rng(3)
-    tracker = ObstacleTracker(TrackParams(evidence_periods=2))
-    v = np.array([0.2, 0.0])
-    for k in range(40):
-        hits = _hits(np.array([0.3, 0.4]) + v * k * DT_S, 0.05, (0, 0), rng)
-        intrusions = np.full(len(hits), 30 <= k < 30 + intruded_periods)
-        (track,) = tracker.update(hits, k * DT_S, intrusions)
-    assert track.speed_mps > 0.1 and track.moving is moving
-
-
 def test_ray_history_over_many_periods_matches_testing_every_kept_ray():
     """The rows of expired rays are reused: the answer is still that of every ray of the
     last window_s at least min_age_s old, tested one by one (random rays and points)."""
-    hits = 0
     from khepera_mj.navigation.tracks import RayHistory
 
     rng = np.random.default_rng(7)
-    history = RayHistory(
-        window_s=0.3, min_age_s=0.1, across_m=0.05, short_m=0.03, spread_rad=0.3, grazing_rad=0.4
-    )
+    history = RayHistory(window_s=0.3, min_age_s=0.1, across_m=0.05, short_m=0.03)
     kept: list[tuple[float, np.ndarray, np.ndarray, float]] = []
     for period in range(120):
         time_s = 0.02 * period
@@ -277,12 +175,8 @@ def test_ray_history_over_many_periods_matches_testing_every_kept_ray():
             rel = points - origin
             along = (rel * direction).sum(axis=1)
             across = np.abs(rel[:, 0] * direction[1] - rel[:, 1] * direction[0])
-            short = reach - along
-            tolerance = np.minimum(np.tan(0.3) * along, np.tan(0.4) * short)
-            on_ray = across < np.minimum(0.05, tolerance)
-            expected |= on_ray & (along > 0.0) & (short > 0.03)
+            expected |= (across < 0.05) & (along > 0.0) & (along < reach - 0.03)
         assert history.intrusions(points, time_s).tolist() == expected.tolist()
-        hits += int(expected.sum())
         k = int(rng.integers(0, 14))  # a varying number of rays a period
         angles = rng.uniform(-np.pi, np.pi, k)
         origins = rng.uniform(-0.5, 0.5, (k, 2))
@@ -290,4 +184,3 @@ def test_ray_history_over_many_periods_matches_testing_every_kept_ray():
         reach = rng.uniform(0.1, 1.5, k)
         history.add(origins, directions, reach, time_s)
         kept += [(time_s, origins[i], directions[i], reach[i]) for i in range(k)]
-    assert hits > 5  # the random points do fall on rays
