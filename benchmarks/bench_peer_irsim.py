@@ -42,7 +42,7 @@ if __package__ in (None, ""):
 from benchmarks import bench_pipeline
 from khepera_mj.evaluation import load
 from khepera_mj.geometry import KHEPERA_IV
-from khepera_mj.scenario import Scenario, load_scenario
+from khepera_mj.scenario import Scenario
 from planners.world import Box, Circle
 
 _clock = time.process_time
@@ -177,7 +177,7 @@ def run(repeats: int = 3, scenario: str = "paper-s1", seed: int = 0) -> dict:
         s.append(trajectory.length_m)
     route = trajectory.positions_at_arclength(s)
     period = task.control_timestep
-    config = world_config(load_scenario(scenario), route, period)
+    config = world_config(task.scenario, route, period)
     load_before = os.getloadavg()[0]
     ours, theirs, steps = [], [], 0
     with tempfile.TemporaryDirectory() as tmp:

@@ -73,17 +73,15 @@ DIGEST_SERIES = ("pose", "wheel_command_mps")
 _CACHE: dict[Episode, Any] = {}
 
 
-def shared(episode: Episode, *values: Any):
-    """A ``pytest.param`` for a test that reads ``episode``'s shared run.
+def shared(episode: Episode):
+    """``episode`` as a ``pytest.param`` for a test that reads its shared run.
 
     Under pytest-xdist (``--dist loadgroup``) every test of one episode goes to the same
     worker, so each episode still runs once per test session.
     """
     import pytest
 
-    return pytest.param(
-        *(values or (episode,)), id=episode.key, marks=pytest.mark.xdist_group(episode.key)
-    )
+    return pytest.param(episode, id=episode.key, marks=pytest.mark.xdist_group(episode.key))
 
 
 def run_episode(episode: Episode):

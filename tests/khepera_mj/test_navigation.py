@@ -75,13 +75,11 @@ def _entries_while_tracking(result, tolerance_m: float) -> int:
 KNOWN_GAPS: dict[tuple[str, str, str], set[str]] = {}
 
 
-@pytest.mark.parametrize(
-    ("name", "tracker", "avoider"),
-    [shared(e, e.scenario, e.tracker, e.avoider) for e in BUILTIN_EPISODES],
-)
-def test_builtin_scenarios_reach_the_goal_without_contact(name, tracker, avoider):
+@pytest.mark.parametrize("episode", [shared(e) for e in BUILTIN_EPISODES])
+def test_builtin_scenarios_reach_the_goal_without_contact(episode):
     # The same run as the golden-metrics guard's (one run per session serves both).
-    result = run_episode(Episode(name, tracker, avoider))
+    name, tracker, avoider = episode.scenario, episode.tracker, episode.avoider
+    result = run_episode(episode)
     m = result.metrics
     failed = {}
     if not m["reached_goal"]:
@@ -109,11 +107,11 @@ def test_a_robot_stuck_at_a_moved_obstacle_replans_and_reaches_the_goal(moved):
     # fuzzy pair does not reach the goal in the episode's time; with it (the golden run, shared
     # with test_golden_metrics) it plans round them and does, without contact.
     stuck = evaluate(
-        "paper-s3",
-        tracker="fuzzy",
-        avoider="fuzzy",
-        seed=3,
-        overrides={**dict(JITTER), "navigator.replan": False},
+        moved.scenario,
+        tracker=moved.tracker,
+        avoider=moved.avoider,
+        seed=moved.seed,
+        overrides={**dict(moved.overrides), "navigator.replan": False},
     )
     assert not stuck.metrics["reached_goal"] and stuck.metrics["replans"] == 0
     m = run_episode(moved).metrics
