@@ -25,6 +25,8 @@ from khepera_mj.leaderboard import (
     DIFFICULTY_METRICS,
     END,
     Z95,
+    compare_runs,
+    comparison_table,
     leaderboard,
     leaderboard_table,
     mean_interval,
@@ -49,6 +51,8 @@ __all__ = [
     "PairSelection",
     "add_command",
     "cmd_bench",
+    "compare_runs",
+    "comparison_table",
     "leaderboard",
     "leaderboard_table",
     "mean_interval",
@@ -175,6 +179,9 @@ def cmd_bench(args: argparse.Namespace) -> int:
         raise StudyError(f"--out {args.out}: expected a .jsonl file name")
     if args.readme and not args.figure_dir:
         raise StudyError("--readme: needs --figure-dir (the README shows the figures)")
+    if args.against and len(args.suites) > 1:
+        raise StudyError("--against: only with a single SUITE (the baseline is one suite's rows)")
+    baseline = read_results(args.against) if args.against else None
     studies = [load_study(name) for name in args.suites]
     blocks = []
     status = 0
@@ -234,6 +241,20 @@ def cmd_bench(args: argparse.Namespace) -> int:
         if compared:
             print("\nfuzzy avoider against wall-following, same tracker, same worlds:")
             print(paired_table(compared))
+        if baseline is not None:
+            against = compare_runs(rows, baseline)
+            if not against["matched"]:
+                raise StudyError(
+                    f"--against {args.against}: no episode in common with the rows of "
+                    f"{study.name} (episodes match by key and config_sha)"
+                )
+            print(
+                f"\nagainst {args.against}, episode by episode: {against['matched']} episodes in "
+                f"both ({against['only_run']} only here, {against['only_baseline']} only there, "
+                f"{against['other_config']} with the same key but another configuration); "
+                "counts are here / there:"
+            )
+            print(comparison_table(against))
         figure = None
         if args.figure_dir:
             figure = plot_difficulty(
@@ -309,6 +330,11 @@ def add_command(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--no-run", action="store_true", help="only the leaderboard of the rows already there"
+    )
+    p.add_argument(
+        "--against",
+        metavar="BASELINE.jsonl",
+        help="compare episode by episode with another run of the same episodes (one SUITE only)",
     )
     add_backend_args(p)
     p.set_defaults(func=cmd_bench)

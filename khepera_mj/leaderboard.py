@@ -5,7 +5,8 @@ From the results rows of a suite (:mod:`khepera_mj.bench` runs them), the pairs 
 - **success**: the fraction of worlds where the robot reached the goal, with the Wilson score
   95 % interval;
 - **contacts**: mean contact events per episode (a t interval) and the fraction of episodes
-  with any (Wilson), plus every per-kind ``collisions_*`` metric the rows hold;
+  with any (Wilson), and per kind (at fault, passive: :data:`CONTACT_KINDS`) where the rows
+  hold them;
 - **median travel time**, **path length over the shortest path** (the robot's path over the
   exact shortest path at the planner's margin, in the world's ``meta``) and **tracking error**
   (RMS distance to the reference point while tracking), each with the distribution-free 95 %
@@ -13,6 +14,10 @@ From the results rows of a suite (:mod:`khepera_mj.bench` runs them), the pairs 
 - **paired**: for each tracker, the fuzzy avoider against wall-following on the same worlds
   (worlds only one of them solves, with an exact McNemar test, and the travel-time difference
   on the worlds both solve).
+
+:func:`compare_runs` sets two runs of the same episodes side by side (a change to the code, a
+controller of one's own against a built-in one): episode by episode, which outcomes each run
+alone has, with exact McNemar tests, and the paired travel-time difference.
 
 Figures: success rate and median travel time against each difficulty metric, the worlds binned
 by the metric's quintiles (integer metrics by value).
@@ -42,6 +47,8 @@ DIFFICULTY_METRICS = (
     ("unexpected_on_route", "unexpected obstacles on the route"),
 )
 Z95 = 1.959963984540054
+#: The per-kind contact metrics of a results row, and their column labels.
+CONTACT_KINDS = (("at_fault_contacts", "at fault"), ("passive_contacts", "passive"))
 
 
 # ----------------------------------------------------------------------------------------------
@@ -128,7 +135,7 @@ def leaderboard(rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
 
     Failed rows (with an ``error``) count as episodes that did not reach the goal.
     """
-    kinds = sorted({k for r in rows for k in r if k.startswith("collisions_")})
+    kinds = [k for k, _ in CONTACT_KINDS if any(r.get(k) is not None for r in rows)]
     out = []
     for pair in sorted({pair_of(r) for r in rows}):
         group = [r for r in rows if pair_of(r) == pair]
@@ -152,7 +159,9 @@ def leaderboard(rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
             "tracking_rmse_m": median_interval([r.get("tracking_rmse_m") for r in ok]),
         }
         for kind in kinds:
-            entry[kind] = mean_interval([float(r[kind]) for r in ok if r.get(kind) is not None])
+            entry[kind] = mean_interval(
+                [float(r[kind]) for r in ok if r.get(kind) is not None], lower_bound=0.0
+            )
         out.append(entry)
     out.sort(key=lambda e: (-e["success_rate"], _nan_last(e["travel_time_s"][0]), e["pair"]))
     return out
@@ -218,6 +227,165 @@ def paired(rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
     return out
 
 
+#: The fields that say how an episode ended: two rows alike in all of them ran alike.
+OUTCOME_FIELDS = (
+    "reached_goal",
+    "travel_time_s",
+    "collisions",
+    "path_length_m",
+    "final_goal_distance_m",
+)
+
+
+def _solved(row: Mapping[str, Any]) -> bool:
+    return bool(row.get("reached_goal")) and not row.get("error")
+
+
+def _contact_free(row: Mapping[str, Any]) -> bool:
+    return not row.get("error") and row.get("collisions") == 0
+
+
+def _mcnemar(only_a: int, only_b: int) -> float:
+    """Exact two-sided McNemar p of ``only_a`` against ``only_b`` discordant pairs."""
+    from scipy.stats import binomtest
+
+    return binomtest(only_a, only_a + only_b, 0.5).pvalue if only_a + only_b else 1.0
+
+
+def compare_runs(
+    rows: Sequence[Mapping[str, Any]], baseline: Sequence[Mapping[str, Any]]
+) -> dict[str, Any]:
+    """Two runs of the same episodes, episode by episode (this run against a baseline).
+
+    Episodes are matched by ``key``; where both rows have a ``config_sha`` it must agree too (the
+    same key with another configuration is another episode). Outcomes in clutter are chaotic (a
+    small change flips many episodes both ways), so what counts is how many each run alone
+    solves, not the two success rates: the exact McNemar test says whether the difference is
+    more than such flipping would give.
+
+    Returns:
+        ``matched`` (episodes in both), ``only_run`` and ``only_baseline`` (keys in one file
+        only), ``other_config`` (same key, different ``config_sha``), and ``groups``: one entry
+        per tracker+avoider pair and a last one for all of them, with ``label``, ``episodes``,
+        ``identical`` (alike in every :data:`OUTCOME_FIELDS`), ``goal`` and ``free`` (each a
+        dict of ``run``, ``baseline``: how many reached the goal / had no contact, ``only_run``,
+        ``only_baseline`` and ``p``), ``at_fault`` and ``passive`` (``(run, baseline)`` event
+        totals, ``None`` where the rows lack them), ``both_solved`` and ``time_diff_s`` (median
+        run - baseline travel time on the episodes both solved, with its 95 % interval).
+    """
+    base = {r["key"]: r for r in baseline}
+    matched, other_config = [], 0
+    for row in rows:
+        old = base.get(row["key"])
+        if old is None:
+            continue
+        a, b = row.get("config_sha"), old.get("config_sha")
+        if a is not None and b is not None and a != b:
+            other_config += 1
+            continue
+        matched.append((row, old))
+    keys = {r["key"] for r in rows}
+
+    def outcome(new, old, test):
+        run, was = sum(test(n) for n, _ in zip(new, old, strict=True)), sum(test(o) for o in old)
+        only_run = sum(test(n) and not test(o) for n, o in zip(new, old, strict=True))
+        only_base = sum(test(o) and not test(n) for n, o in zip(new, old, strict=True))
+        return {
+            "run": run,
+            "baseline": was,
+            "only_run": only_run,
+            "only_baseline": only_base,
+            "p": _mcnemar(only_run, only_base),
+        }
+
+    def kind_total(group, key):
+        if not all(r.get(key) is not None for r in group):
+            return None
+        return int(sum(r[key] for r in group))
+
+    groups = []
+    labels = sorted({pair_of(n) for n, _ in matched})
+    for label in [*labels, "all"]:
+        pairs = [(n, o) for n, o in matched if label == "all" or pair_of(n) == label]
+        if not pairs:
+            continue
+        new, old = [n for n, _ in pairs], [o for _, o in pairs]
+        both = [(n, o) for n, o in pairs if _solved(n) and _solved(o)]
+        groups.append(
+            {
+                "label": label,
+                "episodes": len(pairs),
+                "identical": sum(
+                    all(n.get(f) == o.get(f) for f in OUTCOME_FIELDS) for n, o in pairs
+                ),
+                "goal": outcome(new, old, _solved),
+                "free": outcome(new, old, _contact_free),
+                "at_fault": (
+                    kind_total(new, "at_fault_contacts"),
+                    kind_total(old, "at_fault_contacts"),
+                ),
+                "passive": (
+                    kind_total(new, "passive_contacts"),
+                    kind_total(old, "passive_contacts"),
+                ),
+                "both_solved": len(both),
+                "time_diff_s": median_interval(
+                    [n["travel_time_s"] - o["travel_time_s"] for n, o in both]
+                ),
+            }
+        )
+    return {
+        "matched": len(matched),
+        "only_run": len(keys - set(base)),
+        "only_baseline": len(set(base) - keys),
+        "other_config": other_config,
+        "groups": groups,
+    }
+
+
+def comparison_table(comparison: Mapping[str, Any], markdown: bool = False) -> str:
+    """:func:`compare_runs` as a table: each count is this run / the baseline."""
+
+    def pair(t):
+        return "-" if t[0] is None or t[1] is None else f"{t[0]} / {t[1]}"
+
+    def outcome(o):
+        return [
+            f"{o['run']} / {o['baseline']}",
+            f"{o['only_run']} / {o['only_baseline']}",
+            f"{o['p']:.3g}",
+        ]
+
+    header = [
+        "tracker+avoider",
+        "episodes",
+        "goal",
+        "goal only here / only there",
+        "McNemar p",
+        "no contact",
+        "no contact only here / only there",
+        "McNemar p",
+        "at-fault events",
+        "passive events",
+        "median time here - there s [95 % CI] (both solved)",
+        "identical",
+    ]
+    body = [
+        [
+            g["label"],
+            str(g["episodes"]),
+            *outcome(g["goal"]),
+            *outcome(g["free"]),
+            pair(g["at_fault"]),
+            pair(g["passive"]),
+            f"{_ci(g['time_diff_s'])} ({g['both_solved']})",
+            str(g["identical"]),
+        ]
+        for g in comparison["groups"]
+    ]
+    return _table(header, body, markdown)
+
+
 def _ci(triple: tuple[float, float, float], scale: float = 1.0, digits: int = 1) -> str:
     mid, lo, hi = triple
     if math.isnan(mid):
@@ -229,14 +397,14 @@ def _ci(triple: tuple[float, float, float], scale: float = 1.0, digits: int = 1)
 
 def leaderboard_table(board: Sequence[Mapping[str, Any]], markdown: bool = False) -> str:
     """The leaderboard as a plain-text (or Markdown) table; brackets are 95 % intervals."""
-    kinds = sorted({k for e in board for k in e if k.startswith("collisions_")})
+    kinds = [(k, label) for k, label in CONTACT_KINDS if any(k in e for e in board)]
     header = [
         "rank",
         "tracker+avoider",
         "success % [95 % CI]",
         "contacts/episode",
         "episodes with contact %",
-        *(f"{k} /episode" for k in kinds),
+        *(f"{label} /episode" for _, label in kinds),
         "median travel s",
         "path / shortest",
         "tracking RMSE mm",
@@ -255,7 +423,7 @@ def leaderboard_table(board: Sequence[Mapping[str, Any]], markdown: bool = False
                 "-"
                 if math.isnan(e["contact_rate"])
                 else f"{100 * e['contact_rate']:.0f} [{100 * clo:.0f}, {100 * chi:.0f}]",
-                *(_ci(e[k], 1, 2) for k in kinds),
+                *(_ci(e[k], 1, 2) for k, _ in kinds),
                 _ci(e["travel_time_s"]),
                 _ci(e["path_ratio"], 1, 3),
                 _ci(e["tracking_rmse_m"], 1000),

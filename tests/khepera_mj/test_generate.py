@@ -14,7 +14,10 @@ import pytest
 from khepera_mj.bench import PairSelection, parse_pairs, selection
 from khepera_mj.cli import main
 from khepera_mj.leaderboard import (
+    compare_runs,
+    comparison_table,
     leaderboard,
+    leaderboard_table,
     mean_interval,
     median_interval,
     paired,
@@ -256,6 +259,108 @@ def test_bench_runs_the_chosen_pairs_resumably(tmp_path, monkeypatch):
     with pytest.raises(StudyError, match="--pairs smc\\+walls: expected TRACKER\\+AVOIDER"):
         parse_pairs("smc+walls")
     json.dumps(board)  # plain data
+
+
+def _row(key, reached, time_s=None, contacts=0, at_fault=0, config="c", pair=("smc", "fuzzy")):
+    return {
+        "key": key,
+        "config_sha": config,
+        "tracker": pair[0],
+        "avoider": pair[1],
+        "error": None,
+        "reached_goal": reached,
+        "travel_time_s": time_s,
+        "collisions": contacts,
+        "at_fault_contacts": at_fault,
+        "passive_contacts": contacts - at_fault,
+        "path_length_m": 2.0,
+        "final_goal_distance_m": 0.05 if reached else 1.0,
+    }
+
+
+def test_two_runs_of_the_same_episodes_compare_episode_by_episode():
+    baseline = [
+        _row("a", True, 30.0),
+        _row("b", True, 40.0, contacts=2, at_fault=1),
+        _row("c", False, contacts=5, at_fault=2),
+        _row("d", False),
+        _row("e", True, 20.0, pair=("fuzzy", "fuzzy")),
+        _row("x", True, 10.0),  # not in the run
+        _row("f", True, 10.0, config="other"),  # the same key, another configuration
+    ]
+    run = [
+        _row("a", True, 30.0),  # identical
+        _row("b", False, contacts=1, at_fault=1),  # lost the goal, still a contact
+        _row("c", True, 50.0),  # gained the goal, no contact now
+        _row("d", True, 45.0),  # gained
+        _row("e", True, 25.0, pair=("fuzzy", "fuzzy")),  # both solved, 5 s slower
+        _row("f", True, 10.0),
+        _row("y", True, 10.0),  # not in the baseline
+    ]
+    out = compare_runs(run, baseline)
+    assert (out["matched"], out["only_run"], out["only_baseline"], out["other_config"]) == (
+        5,
+        1,
+        1,
+        1,
+    )
+    *pairs, every = out["groups"]
+    assert [g["label"] for g in pairs] == ["fuzzy+fuzzy", "smc+fuzzy"] and every["label"] == "all"
+    assert every["episodes"] == 5 and every["identical"] == 1
+    goal = every["goal"]
+    assert (goal["run"], goal["baseline"], goal["only_run"], goal["only_baseline"]) == (4, 3, 2, 1)
+    assert goal["p"] == pytest.approx(1.0)  # 2 against 1 discordant: exact binomial, two-sided
+    free = every["free"]
+    assert (free["run"], free["baseline"], free["only_run"], free["only_baseline"]) == (4, 3, 1, 0)
+    assert every["at_fault"] == (1, 3) and every["passive"] == (0, 4)
+    assert every["both_solved"] == 2 and every["time_diff_s"][0] == pytest.approx(2.5)
+    assert pairs[0]["time_diff_s"][0] == pytest.approx(5.0)
+    # Eight discordant episodes all one way: p = 2 / 2^8.
+    many = [_row(str(i), True, 10.0) for i in range(8)]
+    fewer = [_row(str(i), False) for i in range(8)]
+    assert compare_runs(many, fewer)["groups"][-1]["goal"]["p"] == pytest.approx(2 / 256)
+    table = comparison_table(out)
+    assert "4 / 3" in table and "2 / 1" in table and table.count("\n") == 4
+    assert compare_runs(run, [])["matched"] == 0
+
+
+def test_the_leaderboard_counts_contacts_by_kind():
+    rows = [_row("a", True, 30.0, contacts=3, at_fault=1), _row("b", True, 40.0)]
+    (entry,) = leaderboard(rows)
+    assert entry["at_fault_contacts"][0] == pytest.approx(0.5)
+    assert entry["passive_contacts"][0] == pytest.approx(1.0)
+    header = leaderboard_table([entry]).splitlines()[0]
+    assert "at fault /episode" in header and "passive /episode" in header
+    for row in rows:
+        del row["at_fault_contacts"], row["passive_contacts"]
+    assert "at fault" not in leaderboard_table(leaderboard(rows))
+
+
+def test_bench_against_a_baseline_prints_the_comparison_and_rejects_bad_files(
+    tmp_path, monkeypatch, capsys
+):
+    monkeypatch.syspath_prepend(str(REPO_ROOT))
+    text = FAMILY_STUDY.replace("density = [0.05, 0.1]\n", "").replace(
+        '[axes]\ntracker = ["smc", "fuzzy"]\n', ""
+    )
+    study_path = _write(tmp_path, text)
+    chosen = selection(load_study(study_path), parse_pairs("smc+fuzzy"))
+    out = tmp_path / "run.jsonl"
+    run_study(chosen, out, workers=1, progress=False, episode_fn=_fake_episode)
+    base = tmp_path / "base.jsonl"
+    base.write_text(out.read_text())
+    bench = ["bench", str(study_path), "--pairs", "smc+fuzzy", "--out", str(out), "--no-run"]
+    assert main([*bench, "--against", str(base)]) == 0
+    printed = capsys.readouterr().out
+    assert "2 episodes in both (0 only here, 0 only there" in printed
+    assert re.search(r"^all\s+2\s+2 / 2\s+0 / 0\s+1 ", printed, re.M)
+    assert main([*bench, "--against", str(tmp_path / "missing.jsonl")]) == 2
+    assert "missing.jsonl: no such results file" in capsys.readouterr().err
+    base.write_text(json.dumps(_row("other", True, 1.0)) + "\n")
+    assert main([*bench, "--against", str(base)]) == 2
+    assert "no episode in common" in capsys.readouterr().err
+    assert main(["bench", "clutter-100", "mazes-100", "--no-run", "--against", str(base)]) == 2
+    assert "--against: only with a single SUITE" in capsys.readouterr().err
 
 
 def test_a_leaderboard_says_when_and_where_its_rows_ran():
