@@ -16,15 +16,16 @@ sensors computed on every step as ``mj_step`` does. More runs split the differen
   (same trajectory, same contacts), to show the constant-control floor is not flattering;
 * ``composer only``: the same environment with ``autopilot=False`` and the task's step hooks
   (``before_step``, ``after_step``, reward, discount, termination) replaced by no-ops on the
-  instance: the substeps, the observation updater and the enabled observables, the least any
-  composer task costs;
-* ``no navigator``: ``autopilot=False`` stepped with a constant action (the task's bookkeeping
-  for a user's own policy, no navigator).
+  instance, and, like the closed loop (``evaluate`` reads the task's records, not the time
+  steps' observations: ``load(..., observations=False)``), no observables: the substeps and the
+  observation updater, the least any composer task costs;
+* ``no navigator``: ``autopilot=False`` stepped with a constant action, every observable on
+  (the task's bookkeeping for a user's own policy, no navigator).
 
 The per-control-step split of the closed loop: ``composer`` is the composer-only run,
 ``navigator`` the time spent in ``Navigator.step`` and ``SafetyShield.filter`` inside the
 episode (timed around the two calls), ``task`` the rest of the episode (sensing, noise, the
-action path, records, contacts, clearance, reward and termination, observables' values).
+action path, records, contacts, clearance, reward and termination).
 
 Every side is timed in CPU seconds of this process (``time.process_time``), scenarios and runs
 are interleaved, and the best of ``repeats`` is kept. ``overhead`` is episode / floor; the
@@ -74,7 +75,7 @@ SCENARIOS = {"paper-s1": 3.0, "paper-s4": 3.5, "paper-s3": None}
 def _episode(scenario: str, seed: int) -> dict:
     """One closed-loop episode as ``evaluate`` steps it, its steps timed (not the set-up: the
     compile, the planning and the reset), with the ctrl of every control step."""
-    env = load(scenario, tracker=TRACKER, avoider=AVOIDER, seed=seed)
+    env = load(scenario, tracker=TRACKER, avoider=AVOIDER, seed=seed, observations=False)
     timestep = env.reset()
     task = env.task
     spent = [0.0]
@@ -165,8 +166,11 @@ def _no_navigator(scenario: str, seed: int, control_steps: int, speed_mps: float
 
 
 def _composer_only(scenario: str, seed: int, control_steps: int) -> float:
-    """Seconds for ``control_steps`` composer steps with the task's step hooks made no-ops."""
-    env = load(scenario, tracker=TRACKER, avoider=AVOIDER, seed=seed, autopilot=False)
+    """Seconds for ``control_steps`` composer steps with the task's step hooks made no-ops (and,
+    as in the closed loop ``evaluate`` runs, no observables)."""
+    env = load(
+        scenario, tracker=TRACKER, avoider=AVOIDER, seed=seed, autopilot=False, observations=False
+    )
     env.reset()
     task = env.task
     task.before_step = lambda *_: None

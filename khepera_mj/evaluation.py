@@ -69,6 +69,7 @@ def load(
     seed: int | None = 0,
     autopilot: bool = True,
     overrides: Mapping[str, Any] | None = None,
+    observations: bool = True,
     **task_kwargs: Any,
 ) -> NavigationEnvironment:
     """A dm_env environment for a scenario.
@@ -85,6 +86,10 @@ def load(
         autopilot: If true, ``env.step(np.zeros(2))`` runs the navigator and the action is a
             residual on its wheel speeds (m/s); if false the action is the raw wheel speeds.
         overrides: ``{"navigator.speed": 0.2}``-style changes to the scenario.
+        observations: If false, no observable is computed and every time step's observation
+            is empty: for a headless run that reads the task's records instead (as
+            :func:`evaluate` does), which saves the dozen observables' reads per control step.
+            The navigator senses for itself, so the episode is the same to the last digit.
         **task_kwargs: Passed on to :class:`NavigationTask`.
 
     Returns:
@@ -95,6 +100,9 @@ def load(
     task = NavigationTask(
         resolved, tracker=tracker, avoider=avoider, autopilot=autopilot, **task_kwargs
     )
+    if not observations:
+        for observable in task.observables.values():
+            observable.enabled = False
     return NavigationEnvironment(
         task,
         time_limit=resolved.physics.time_limit_s,
@@ -151,7 +159,13 @@ def evaluate(
     """
     seed = _seed(seed, allow_none=False)
     env = load(
-        scenario, tracker=tracker, avoider=avoider, seed=seed, overrides=overrides, **task_kwargs
+        scenario,
+        tracker=tracker,
+        avoider=avoider,
+        seed=seed,
+        overrides=overrides,
+        observations=False,  # the metrics come from the task's records
+        **task_kwargs,
     )
     task: NavigationTask = env.task
     start = time.perf_counter()

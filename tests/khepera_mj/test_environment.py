@@ -45,6 +45,22 @@ def test_the_tight_loop_gives_composers_states_readings_and_observations(scenari
     assert fast.physics.model.opt.disableflags == flags  # the sensors are back on
 
 
+def test_without_observations_the_episode_is_the_same_to_the_last_digit():
+    # paper-s2 seed 1 with IR noise: the noise is drawn where the observables sensed before.
+    noisy = {"disturbances.ir_noise": 0.003}
+    seen = load("paper-s2", seed=1, overrides=noisy)
+    blind = load("paper-s2", seed=1, overrides=noisy, observations=False)
+    assert blind.substep_plan().first_sensed == blind.task.physics_steps_per_control_step - 1
+    for env in (seen, blind):
+        env.reset()
+    for _ in range(3 * STEPS):
+        a, b = seen.step(np.zeros(2)), blind.step(np.zeros(2))
+        assert len(a.observation) == 12 and len(b.observation) == 0
+        np.testing.assert_array_equal(seen.physics.data.qpos, blind.physics.data.qpos)
+        np.testing.assert_array_equal(seen.physics.data.sensordata, blind.physics.data.sensordata)
+        assert a.reward == b.reward
+
+
 def test_sensors_are_computed_wherever_something_reads_between_substeps(small_path):
     env = load(small_path.with_name("tiny.toml"))
     env.reset()
