@@ -179,7 +179,9 @@ def paired(rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
         ``only_wall`` (worlds only that avoider solved), ``mcnemar_p`` (exact two-sided),
         ``both`` (worlds both solved) and ``time_diff_s`` (median fuzzy - wall-following travel
         time on those, with its 95 % interval) and ``fuzzy_faster`` (on how many of them the
-        fuzzy avoider arrived sooner).
+        fuzzy avoider arrived sooner). With more than one tracker, a last entry ``all`` pools
+        them: each (world, tracker) is one pair of episodes (the trackers' episodes of one world
+        are not independent of each other, so its p is a summary, not a test of one design).
     """
     from scipy.stats import binomtest
 
@@ -187,6 +189,7 @@ def paired(rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
         return (row.get("key", "").split(",navigator.")[0], row.get("seed"))
 
     out = []
+    pooled: dict[str, Any] = {"only_fuzzy": 0, "only_wall": 0, "worlds": 0, "diffs": []}
     for tracker in TRACKERS:
         by = {}
         for avoider in ("fuzzy", "wall-following"):
@@ -210,6 +213,10 @@ def paired(rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
         diffs = [
             by["fuzzy"][w]["travel_time_s"] - by["wall-following"][w]["travel_time_s"] for w in both
         ]
+        pooled["only_fuzzy"] += only_f
+        pooled["only_wall"] += only_w
+        pooled["worlds"] += len(common)
+        pooled["diffs"] += diffs
         out.append(
             {
                 "tracker": tracker,
@@ -220,6 +227,20 @@ def paired(rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
                 if only_f + only_w
                 else 1.0,
                 "both": len(both),
+                "time_diff_s": median_interval(diffs),
+                "fuzzy_faster": sum(1 for d in diffs if d < 0),
+            }
+        )
+    if len(out) > 1:
+        only_f, only_w, diffs = pooled["only_fuzzy"], pooled["only_wall"], pooled["diffs"]
+        out.append(
+            {
+                "tracker": "all",
+                "worlds": pooled["worlds"],
+                "only_fuzzy": only_f,
+                "only_wall": only_w,
+                "mcnemar_p": _mcnemar(only_f, only_w),
+                "both": len(diffs),
                 "time_diff_s": median_interval(diffs),
                 "fuzzy_faster": sum(1 for d in diffs if d < 0),
             }

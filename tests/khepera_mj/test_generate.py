@@ -324,6 +324,31 @@ def test_two_runs_of_the_same_episodes_compare_episode_by_episode():
     assert compare_runs(run, [])["matched"] == 0
 
 
+def test_the_avoiders_compared_over_all_trackers_pool_the_pairs_of_episodes():
+    rows = []
+    for tracker, fuzzy_solves, wall_solves in (("smc", 3, 1), ("kanayama", 2, 0)):
+        for world in range(3):
+            for avoider, solves in (("fuzzy", fuzzy_solves), ("wall-following", wall_solves)):
+                rows.append(
+                    {
+                        **_row(
+                            f"generate.seed={world},navigator.tracker={tracker},"
+                            f"navigator.avoider={avoider},seed=0",
+                            world < solves,
+                            30.0 + (avoider == "fuzzy"),
+                            pair=(tracker, avoider),
+                        ),
+                        "seed": 0,
+                    }
+                )
+    *per_tracker, pooled = paired(rows)
+    assert [p["tracker"] for p in per_tracker] == ["smc", "kanayama"]
+    assert pooled["tracker"] == "all" and pooled["worlds"] == 6
+    assert (pooled["only_fuzzy"], pooled["only_wall"], pooled["both"]) == (4, 0, 1)
+    assert pooled["mcnemar_p"] == pytest.approx(2 / 16)
+    assert pooled["time_diff_s"][0] == pytest.approx(1.0) and pooled["fuzzy_faster"] == 0
+
+
 def test_the_leaderboard_counts_contacts_by_kind():
     rows = [_row("a", True, 30.0, contacts=3, at_fault=1), _row("b", True, 40.0)]
     (entry,) = leaderboard(rows)
