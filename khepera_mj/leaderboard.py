@@ -183,13 +183,24 @@ def paired(rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
         them: each (world, tracker) is one pair of episodes (the trackers' episodes of one world
         are not independent of each other, so its p is a summary, not a test of one design).
     """
-    from scipy.stats import binomtest
 
     def world(row):
         return (row.get("key", "").split(",navigator.")[0], row.get("seed"))
 
+    def entry(tracker: str, worlds: int, only_f: int, only_w: int, diffs: list[float]) -> dict:
+        return {
+            "tracker": tracker,
+            "worlds": worlds,
+            "only_fuzzy": only_f,
+            "only_wall": only_w,
+            "mcnemar_p": _mcnemar(only_f, only_w),
+            "both": len(diffs),
+            "time_diff_s": median_interval(diffs),
+            "fuzzy_faster": sum(1 for d in diffs if d < 0),
+        }
+
     out = []
-    pooled: dict[str, Any] = {"only_fuzzy": 0, "only_wall": 0, "worlds": 0, "diffs": []}
+    pooled: list[float] = []  # the travel-time differences of every tracker
     for tracker in TRACKERS:
         by = {}
         for avoider in ("fuzzy", "wall-following"):
@@ -199,51 +210,26 @@ def paired(rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
         common = sorted(set(by["fuzzy"]) & set(by["wall-following"]), key=str)
         if not common:
             continue
-
-        def solved(r):
-            return bool(r.get("reached_goal")) and not r.get("error")
-
-        only_f = sum(
-            1 for w in common if solved(by["fuzzy"][w]) and not solved(by["wall-following"][w])
-        )
-        only_w = sum(
-            1 for w in common if solved(by["wall-following"][w]) and not solved(by["fuzzy"][w])
-        )
-        both = [w for w in common if solved(by["fuzzy"][w]) and solved(by["wall-following"][w])]
+        fuzzy = [_solved(by["fuzzy"][w]) for w in common]
+        wall = [_solved(by["wall-following"][w]) for w in common]
         diffs = [
-            by["fuzzy"][w]["travel_time_s"] - by["wall-following"][w]["travel_time_s"] for w in both
+            by["fuzzy"][w]["travel_time_s"] - by["wall-following"][w]["travel_time_s"]
+            for w, f, a in zip(common, fuzzy, wall, strict=True)
+            if f and a
         ]
-        pooled["only_fuzzy"] += only_f
-        pooled["only_wall"] += only_w
-        pooled["worlds"] += len(common)
-        pooled["diffs"] += diffs
-        out.append(
-            {
-                "tracker": tracker,
-                "worlds": len(common),
-                "only_fuzzy": only_f,
-                "only_wall": only_w,
-                "mcnemar_p": binomtest(only_f, only_f + only_w, 0.5).pvalue
-                if only_f + only_w
-                else 1.0,
-                "both": len(both),
-                "time_diff_s": median_interval(diffs),
-                "fuzzy_faster": sum(1 for d in diffs if d < 0),
-            }
-        )
+        only_f = sum(f and not a for f, a in zip(fuzzy, wall, strict=True))
+        only_w = sum(a and not f for f, a in zip(fuzzy, wall, strict=True))
+        out.append(entry(tracker, len(common), only_f, only_w, diffs))
+        pooled += diffs
     if len(out) > 1:
-        only_f, only_w, diffs = pooled["only_fuzzy"], pooled["only_wall"], pooled["diffs"]
         out.append(
-            {
-                "tracker": "all",
-                "worlds": pooled["worlds"],
-                "only_fuzzy": only_f,
-                "only_wall": only_w,
-                "mcnemar_p": _mcnemar(only_f, only_w),
-                "both": len(diffs),
-                "time_diff_s": median_interval(diffs),
-                "fuzzy_faster": sum(1 for d in diffs if d < 0),
-            }
+            entry(
+                "all",
+                sum(e["worlds"] for e in out),
+                sum(e["only_fuzzy"] for e in out),
+                sum(e["only_wall"] for e in out),
+                pooled,
+            )
         )
     return out
 
@@ -308,12 +294,12 @@ def compare_runs(
     keys = {r["key"] for r in rows}
 
     def outcome(new, old, test):
-        run, was = sum(test(n) for n, _ in zip(new, old, strict=True)), sum(test(o) for o in old)
-        only_run = sum(test(n) and not test(o) for n, o in zip(new, old, strict=True))
-        only_base = sum(test(o) and not test(n) for n, o in zip(new, old, strict=True))
+        here, there = [test(n) for n in new], [test(o) for o in old]
+        only_run = sum(a and not b for a, b in zip(here, there, strict=True))
+        only_base = sum(b and not a for a, b in zip(here, there, strict=True))
         return {
-            "run": run,
-            "baseline": was,
+            "run": sum(here),
+            "baseline": sum(there),
             "only_run": only_run,
             "only_baseline": only_base,
             "p": _mcnemar(only_run, only_base),
@@ -575,7 +561,7 @@ def plot_difficulty(rows: Sequence[Mapping[str, Any]], path: str | Path, title: 
                 if not inside:
                     continue
                 xs.append(float(np.median([_meta(r, key) for r in inside])))
-                solved = [r for r in inside if r.get("reached_goal") and not r.get("error")]
+                solved = [r for r in inside if _solved(r)]
                 rate.append(len(solved) / len(inside))
                 w_lo, w_hi = wilson_interval(len(solved), len(inside))
                 lo.append(rate[-1] - w_lo)
