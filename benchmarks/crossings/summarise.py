@@ -5,11 +5,12 @@ Usage (from the repository root)::
     python benchmarks/crossings/summarise.py benchmarks/crossings/*.jsonl \
         --figure docs/media/crossings.png
 
-Each row's world is drawn again from its ``[meta]`` (generator, seed, options: the generator
-is deterministic) to read what the row itself does not hold: each mover's speed and the angle
-at which its path crosses the planned route. An episode is then described by its fastest mover
-and its most acute crossing; the figure plots the contact events of each kind per episode
-against both.
+Rows whose world the generator could not draw (``GenerateError``: no room for every mover to
+cross the route) are left out of the tables and listed apart. Each row's world is drawn again
+from its ``[meta]`` (generator, seed, options: the generator is deterministic) to read what the
+row itself does not hold: each mover's speed and the angle at which its path crosses the planned
+route. An episode is then described by its fastest mover and its most acute crossing; the
+figure plots the contact events of each kind per episode against both.
 """
 
 from __future__ import annotations
@@ -73,7 +74,8 @@ def table(rows: list[dict]) -> str:
     for r in rows:
         groups["all"].append(r)
         groups[f"{r['tracker']}+{r['avoider']}"].append(r)
-        groups[f"{r['study']}, {r['meta']['movers']} mover(s)"].append(r)
+        movers = r.get("meta", {}).get("movers", "?")
+        groups[f"{r['study']}, {movers} mover(s)"].append(r)
     lines = [
         "| episodes | n | goal % | no contact % | at-fault contacts | passive contacts "
         "| episodes with an at-fault contact | left arena | errors |",
@@ -161,7 +163,16 @@ def main() -> None:
     parser.add_argument("--figure", type=Path, help="write the figure to this PNG")
     args = parser.parse_args()
     rows = read_rows(args.results)
+    # A world the generator could not draw (no room for every mover to cross the route) is
+    # no episode: it is counted apart, not as a failure of the navigation.
+    undrawn = [r for r in rows if str(r.get("error") or "").startswith("GenerateError")]
+    rows = [r for r in rows if r not in undrawn]
     print(table(rows))
+    if undrawn:
+        print(
+            f"\n{len(undrawn)} rows are worlds the generator could not draw and are left out: "
+            + ", ".join(sorted({r["key"].split(",navigator")[0] for r in undrawn}))
+        )
     print()
     print(worst(rows))
     if args.figure:
