@@ -17,12 +17,12 @@ from __future__ import annotations
 
 import bisect
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.interpolate import BSpline, CubicHermiteSpline
-from scipy.optimize import minimize_scalar
 
 from planners import validation
 from planners.bspline import (
@@ -143,6 +143,9 @@ class ReferenceTrajectory:
     _xy: NDArray[np.float64] = field(init=False, repr=False)
     _fast_u: _ScalarCubic = field(init=False, repr=False)
     _fast_p: _ScalarCubic = field(init=False, repr=False)
+    _tables: tuple[list[float], list[float], list[float], list[float], float] = field(
+        init=False, repr=False
+    )  # _s, _v, _a, _t as lists and the end of u(s)'s domain: the scalar paths' lookups
 
     @classmethod
     def from_control_points(
@@ -251,6 +254,8 @@ class ReferenceTrajectory:
         for name, arr in (("_s", s), ("_v", v), ("_a", a), ("_t", t)):
             arr.setflags(write=False)
             set_(self, name, arr)
+        ends = float(self._u_of_s.x[-1])
+        set_(self, "_tables", (s.tolist(), v.tolist(), a.tolist(), t.tolist(), ends))
         xy = spline(np.clip(self._u_of_s(s), 0.0, 1.0))
         xy.setflags(write=False)
         set_(self, "_xy", xy)
@@ -342,16 +347,13 @@ class ReferenceTrajectory:
         return self.positions_at_arclength(np.linspace(0.0, self.length_m, n + 1))
 
     # ------------------------------------------------------------------ time law
-    def _interval(self, s: float) -> int:
-        ds = self._s[1]
-        return int(min(max(math.floor(s / ds), 0), len(self._a) - 1))
-
     def _speed_time(self, s: float) -> tuple[float, float, float]:
         """(v, dv/dt, t) at arc length s in [0, length]."""
-        k = self._interval(s)
-        vk, ak, sk = float(self._v[k]), float(self._a[k]), float(self._s[k])
+        s_tab, v_tab, a_tab, t_tab, _ = self._tables
+        k = int(min(max(math.floor(s / s_tab[1]), 0), len(a_tab) - 1))
+        vk, ak, sk = v_tab[k], a_tab[k], s_tab[k]
         v = math.sqrt(max(vk * vk + 2.0 * ak * (s - sk), 0.0))
-        t = float(self._t[k]) + (2.0 * (s - sk) / (vk + v) if vk + v > 0.0 else 0.0)
+        t = t_tab[k] + (2.0 * (s - sk) / (vk + v) if vk + v > 0.0 else 0.0)
         return v, ak, t
 
     def time_at_arclength(self, s_m: float) -> float:
@@ -361,7 +363,7 @@ class ReferenceTrajectory:
 
     def _parameter_scalar(self, s: float) -> float:
         """:meth:`parameter_at_arclength` for one arc length, in plain floats."""
-        s = min(max(s, 0.0), float(self._u_of_s.x[-1]))
+        s = min(max(s, 0.0), self._tables[4])
         return min(max(self._fast_u.value(s)[0], 0.0), 1.0)
 
     def _position_scalar(self, s: float) -> tuple[float, float]:
@@ -401,11 +403,12 @@ class ReferenceTrajectory:
             return self._make(t, 0.0, 0.0, 0.0)
         if t > self.duration_s:
             return self._make(t, self.length_m, 0.0, 0.0)
-        k = int(min(max(np.searchsorted(self._t, t, side="right") - 1, 0), len(self._a) - 1))
-        tau = t - float(self._t[k])
-        vk, ak = float(self._v[k]), float(self._a[k])
-        s = float(self._s[k]) + vk * tau + 0.5 * ak * tau * tau
-        s = min(max(s, float(self._s[k])), float(self._s[k + 1]))
+        s_tab, v_tab, a_tab, t_tab, _ = self._tables
+        k = min(max(bisect.bisect_right(t_tab, t) - 1, 0), len(a_tab) - 1)
+        tau = t - t_tab[k]
+        vk, ak = v_tab[k], a_tab[k]
+        s = s_tab[k] + vk * tau + 0.5 * ak * tau * tau
+        s = min(max(s, s_tab[k]), s_tab[k + 1])
         v = max(vk + ak * tau, 0.0)
         return self._make(t, s, v, ak)
 
@@ -447,19 +450,98 @@ class ReferenceTrajectory:
         s_best, d_best = float(cand_s[best]), float(d2[best])
         a, b = max(lo, s_best - ds), min(hi, s_best + ds)
         if b > a:
-            res = minimize_scalar(
-                lambda s: _squared_distance(self._position_scalar(s), q),
-                bounds=(a, b),
-                method="bounded",
-                options={"xatol": 1e-9},
-            )
-            if res.fun < d_best:
-                s_best = float(res.x)
+            qx, qy = float(q[0]), float(q[1])
+            position = self._position_scalar
+
+            def squared_distance(s: float) -> float:
+                x, y = position(s)
+                return (x - qx) ** 2 + (y - qy) ** 2
+
+            s_min, d_min = _bounded_minimum(squared_distance, a, b, 1e-9)
+            if d_min < d_best:
+                s_best = s_min
         return s_best
 
 
-def _squared_distance(p: tuple[float, float], q: NDArray[np.float64]) -> float:
-    return (p[0] - float(q[0])) ** 2 + (p[1] - float(q[1])) ** 2
+_SQRT_EPS = math.sqrt(2.2e-16)
+_GOLDEN = 0.5 * (3.0 - math.sqrt(5.0))
+
+
+def _bounded_minimum(
+    f: Callable[[float], float], a: float, b: float, xatol: float, maxfun: int = 500
+) -> tuple[float, float]:
+    """Brent's bounded minimisation of ``f`` on ``[a, b]``: ``(x, f(x))`` at the minimum.
+
+    A plain-float transcription of ``scipy.optimize.minimize_scalar(method="bounded")``
+    (scipy's ``_minimize_scalar_bounded``): the same iterates and the same result, bit for
+    bit, without its per-call wrapper and numpy scalars, which cost more than the ten or so
+    evaluations of a path point's distance it needs.
+    """
+    fulc = a + _GOLDEN * (b - a)
+    nfc = xf = fulc
+    rat = e = 0.0
+    x = xf
+    fx = f(x)
+    num = 1
+    ffulc = fnfc = fx
+    xm = 0.5 * (a + b)
+    tol1 = _SQRT_EPS * abs(xf) + xatol / 3.0
+    tol2 = 2.0 * tol1
+    while abs(xf - xm) > (tol2 - 0.5 * (b - a)):
+        golden = True
+        if abs(e) > tol1:  # try a parabolic fit
+            golden = False
+            r = (xf - nfc) * (fx - ffulc)
+            q = (xf - fulc) * (fx - fnfc)
+            p = (xf - fulc) * q - (xf - nfc) * r
+            q = 2.0 * (q - r)
+            if q > 0.0:
+                p = -p
+            q = abs(q)
+            r = e
+            e = rat
+            if abs(p) < abs(0.5 * q * r) and p > q * (a - xf) and p < q * (b - xf):
+                rat = (p + 0.0) / q
+                x = xf + rat
+                if (x - a) < tol2 or (b - x) < tol2:
+                    rat = tol1 * (_sign(xm - xf) + (xm - xf == 0))
+            else:
+                golden = True
+        if golden:  # a golden-section step
+            e = a - xf if xf >= xm else b - xf
+            rat = _GOLDEN * e
+        x = xf + (_sign(rat) + (rat == 0)) * max(abs(rat), tol1)
+        fu = f(x)
+        num += 1
+        if fu <= fx:
+            if x >= xf:
+                a = xf
+            else:
+                b = xf
+            fulc, ffulc = nfc, fnfc
+            nfc, fnfc = xf, fx
+            xf, fx = x, fu
+        else:
+            if x < xf:
+                a = x
+            else:
+                b = x
+            if fu <= fnfc or nfc == xf:
+                fulc, ffulc = nfc, fnfc
+                nfc, fnfc = x, fu
+            elif fu <= ffulc or fulc in (xf, nfc):
+                fulc, ffulc = x, fu
+        xm = 0.5 * (a + b)
+        tol1 = _SQRT_EPS * abs(xf) + xatol / 3.0
+        tol2 = 2.0 * tol1
+        if num >= maxfun:
+            break
+    return xf, fx
+
+
+def _sign(x: float) -> float:
+    """``numpy.sign`` of a float: -1.0, 0.0 or 1.0."""
+    return 1.0 if x > 0.0 else (-1.0 if x < 0.0 else 0.0)
 
 
 def _passes_constant(cap: NDArray[np.float64], accel: float, ds: float) -> NDArray[np.float64]:

@@ -212,3 +212,23 @@ def test_wheel_bound_needs_the_wheel_base():
         ReferenceTrajectory.from_control_points(
             S_CURVE, 0.2, max_wheel_accel_mps2=-1.0, wheel_base_m=0.1
         )
+
+
+def test_nearest_arclength_is_the_closest_point_to_a_micrometre(traj):
+    """Anywhere in the arena, the answer is at least as close as every point of a 0.1 mm
+    sampling of the path (to 1e-12 m^2), and a step of 1 um either way gets no closer: the
+    bounded refinement after the table search converges on the minimum."""
+    rng = np.random.default_rng(7)
+    fine = np.linspace(0.0, traj.length_m, int(traj.length_m / 1e-4) + 1)
+    dense = traj.positions_at_arclength(fine)
+    for _ in range(100):
+        q = rng.uniform((0.0, 0.0), (2.8, 2.1))
+        s = traj.nearest_arclength(q)
+
+        def d2(u, q=q):
+            return float(((traj.positions_at_arclength(np.array([u]))[0] - q) ** 2).sum())
+
+        assert d2(s) <= float(((dense - q) ** 2).sum(axis=1).min()) + 1e-12
+        for u in (s - 1e-6, s + 1e-6):
+            if 0.0 <= u <= traj.length_m:
+                assert d2(s) <= d2(u) + 1e-15
