@@ -46,6 +46,7 @@ class AvoidanceTrigger:
     def __init__(self, params: AvoidanceParams, body_radius_m: float) -> None:
         self.params = params
         self.body_radius_m = float(body_radius_m)
+        self._sector_cache: tuple[np.ndarray, tuple[np.ndarray, ...]] | None = None
 
     def polar(self, pose: np.ndarray, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Distance from the rim (m) and bearing from the heading (rad) of each point."""
@@ -130,6 +131,22 @@ class AvoidanceTrigger:
         s_join = reference.join_point(xy, s_near, s_wait, memory)
         return None if s_join is None else (s_join, True)
 
+    def _sectors(self, angles_rad: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Which sensors look front (-45..45 deg), left (45..150) and right (-150..-45): the
+        edges included, so the 45 deg sensors count both as front and as side. Kept for the
+        last layout asked about (a robot's sensors do not move)."""
+        cached = self._sector_cache
+        if cached is not None and np.array_equal(cached[0], angles_rad):
+            return cached[1]
+        angles = wrap_angle(np.asarray(angles_rad, dtype=float))
+
+        def inside(lo: float, hi: float) -> np.ndarray:
+            return (angles >= math.radians(lo) - 1e-9) & (angles <= math.radians(hi) + 1e-9)
+
+        masks = (inside(-45.0, 45.0), inside(45.0, 150.0), inside(-150.0, -45.0))
+        self._sector_cache = (np.array(angles_rad, dtype=float), masks)
+        return masks
+
     def view(
         self,
         pose: np.ndarray,
@@ -141,12 +158,10 @@ class AvoidanceTrigger:
         s_now: float,
     ) -> ObstacleView:
         """The avoider's summary: nearest unexpected point, sector distances, preferred side."""
-        angles = wrap_angle(angles_rad)
+        front, left, right = self._sectors(angles_rad)
         distances = np.where(unexpected, ranges_m, np.inf)
 
-        def sector(lo: float, hi: float) -> float:
-            # Edges included: the 45 deg sensors count both as front and as side.
-            inside = (angles >= math.radians(lo) - 1e-9) & (angles <= math.radians(hi) + 1e-9)
+        def sector(inside: np.ndarray) -> float:
             return float(distances[inside].min()) if inside.any() else math.inf
 
         # The side to pass on: towards where the reference continues beyond the obstacle.
@@ -159,8 +174,8 @@ class AvoidanceTrigger:
         prefer = 1 if cross > 1e-9 else (-1 if cross < -1e-9 else 0)
         return ObstacleView(
             obstacle_xy_m=(float(obstacle[0]), float(obstacle[1])),
-            d_front_m=sector(-45.0, 45.0),
-            d_left_m=sector(45.0, 150.0),
-            d_right_m=sector(-150.0, -45.0),
+            d_front_m=sector(front),
+            d_left_m=sector(left),
+            d_right_m=sector(right),
             prefer_side=prefer,
         )

@@ -295,7 +295,7 @@ class Navigator:
         ):
             ref.wait_at(crossing.s_enter_m)  # hold where the path meets the sweep
             family = Mode.AVOIDING
-        rim, bearing = self.trigger.polar(pose, memory)
+        rim, bearing = self._polar = self.trigger.polar(pose, memory)
         if yielding.holding or family is Mode.ARRIVED:
             pass
         elif family is Mode.TRACKING and ref.aligning is Alignment.NONE:
@@ -352,7 +352,7 @@ class Navigator:
             # The reference waits where the path meets the sweep, at rest.
             return Mode.YIELDING, self.tracker(pose, _at_rest(reference), dt_s), None
         if family is Mode.AVOIDING:
-            rim, _ = self.trigger.polar(pose, percept.memory)
+            rim = self._polar[0]  # this period's, from _decide (same pose, same memory)
             obstacle = percept.memory[int(np.argmin(rim))]
             view = self.trigger.view(
                 pose,
