@@ -88,7 +88,7 @@ class Replanner:
         """Keeps this period's unexpected points (N, 2) on the ``seen_cell_m`` grid."""
         if len(seen):
             cells = np.round(np.asarray(seen) / self.params.seen_cell_m).astype(int)
-            self._seen_cells.update(map(tuple, cells))
+            self._seen_cells.update(map(tuple, cells.tolist()))  # plain ints hash cheaper
 
     @property
     def seen_points(self) -> np.ndarray:
