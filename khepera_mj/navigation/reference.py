@@ -329,7 +329,7 @@ class ReferenceFollower:
         samples = xy + np.linspace(0.0, 1.0, k)[None, :, None] * (ends - xy)[:, None, :]
         here = float(self.known_map.clearance(xy[None])[0])
         needed = min(inflation_m, here) - 1e-6
-        return (self.known_map.clearance(samples) >= needed).all(axis=1), samples
+        return _all_clear(self.known_map, samples, reach / (k - 1), needed), samples
 
     def _straight_ways(
         self, xy: np.ndarray, ends: np.ndarray, memory: np.ndarray
@@ -337,15 +337,18 @@ class ReferenceFollower:
         """Whether the straight segment from ``xy`` to each end (C, 2) keeps the centre
         ``known_clearance_m`` beyond the body radius from the known map and the body
         ``body_margin_m`` from every remembered point (M, 2), never coming nearer to either
-        than the robot already is; and each segment's smallest distance to each point (C, M)."""
+        than the robot already is; and each segment's smallest distance to each point (C, M),
+        over its samples (``inf`` for a segment that already fails the known-map test)."""
         ok, samples = self._segments_out_of(self._rejoin_inflation_m, xy, ends)
         if not len(memory):
             return ok, np.zeros((len(ends), 0))
         body = self.body_radius_m + self.rejoin.body_margin_m
         now = np.hypot(*(memory - xy).T)  # (M,)
-        gaps = np.hypot(*(samples[:, :, None, :] - memory[None, None]).transpose(3, 0, 1, 2))
-        gaps = gaps.min(axis=1)  # (C, M)
-        ok &= (gaps >= np.minimum(body, now)[None] - 1e-6).all(axis=1)
+        gaps = np.full((len(ends), len(memory)), np.inf)
+        rows = np.flatnonzero(ok)
+        if len(rows):
+            gaps[rows] = _sampled_gaps(samples[rows], xy, ends[rows], memory)
+            ok &= (gaps >= np.minimum(body, now)[None] - 1e-6).all(axis=1)
         return ok, gaps
 
     def join_point(
@@ -389,6 +392,61 @@ class ReferenceFollower:
             if not blocked(window, memory, margin):
                 return float(s_join)
         return None
+
+
+#: Every this many samples of a segment are measured first (see :func:`_all_clear`).
+_COARSE_STRIDE = 4
+
+
+def _all_clear(
+    known_map: WorldMap, samples: np.ndarray, spacing_m: np.ndarray, needed_m: float
+) -> np.ndarray:
+    """Whether every sample (C, K, 2) of each segment has a known-map clearance of at least
+    ``needed_m``: ``(known_map.clearance(samples) >= needed_m).all(axis=1)``, the same answer.
+
+    The clearance is 1-Lipschitz (a signed distance), and no sample lies farther than two
+    spacings (``spacing_m``, per segment) from one of every ``_COARSE_STRIDE``-th sample and
+    the last. So the coarse samples are measured first: one short of ``needed_m`` fails its
+    segment; a segment whose coarse samples all clear it by two spacings (and 1 nm, far above
+    rounding) passes; only the rest are measured sample by sample.
+    """
+    count = samples.shape[1]
+    coarse = np.unique(np.append(np.arange(0, count, _COARSE_STRIDE), count - 1))
+    if len(coarse) == count:
+        return (known_map.clearance(samples) >= needed_m).all(axis=1)
+    first = known_map.clearance(samples[:, coarse])  # (C, Kc)
+    ok = (first >= needed_m).all(axis=1)
+    sure = ((first - 2.0 * spacing_m[:, None] - 1e-9) >= needed_m).all(axis=1)
+    unsure = np.flatnonzero(ok & ~sure)
+    if len(unsure):
+        ok[unsure] = (known_map.clearance(samples[unsure]) >= needed_m).all(axis=1)
+    return ok
+
+
+def _sampled_gaps(
+    samples: np.ndarray, xy: np.ndarray, ends: np.ndarray, points: np.ndarray
+) -> np.ndarray:
+    """The smallest distance (C, M) from each point (M, 2) to each segment's samples (C, K, 2),
+    spaced evenly from ``xy`` to its end (C, 2).
+
+    The distance from a point to the samples of a line decreases towards the sample nearest
+    the point's projection and grows after it, by at least the square of the spacing over
+    twice the distance: far more than a rounding error. So only the four samples round the
+    projection are measured (the same subtraction and ``hypot`` as over all of them), the
+    same minimum at a fraction of the (C, K, M) work.
+    """
+    count = samples.shape[1]
+    width = min(4, count)
+    d = ends - xy  # (C, 2)
+    dd = (d * d).sum(axis=1)
+    rel = points - xy  # (M, 2)
+    t = (rel @ d.T).T / np.where(dd > 0.0, dd, 1.0)[:, None]  # (C, M) along each segment
+    first = np.floor(np.clip(t, 0.0, 1.0) * (count - 1)).astype(np.intp) - 1
+    first = np.clip(first, 0, count - width)
+    index = first[..., None] + np.arange(width)  # (C, M, W)
+    near = samples[np.arange(len(samples))[:, None, None], index]  # (C, M, W, 2)
+    px, py = points[None, :, None, 0], points[None, :, None, 1]
+    return np.hypot(near[..., 0] - px, near[..., 1] - py).min(axis=2)
 
 
 def blocked(segment: np.ndarray, points: np.ndarray, margin_m: float) -> bool:
