@@ -100,6 +100,22 @@ class _ScalarCubic:
         coeffs, t = self._piece(u)
         return [((a * t + b) * t + c) * t + d for a, b, c, d in coeffs]
 
+    def scalar(self, u: float) -> float:
+        """:meth:`value` of a one-dimensional curve, as a float (the same arithmetic)."""
+        x = self._x
+        i = min(max(bisect.bisect_right(x, u) - 1, 0), len(x) - 1)
+        t = u - x[i]
+        ((a, b, c, d),) = self._c[i]
+        return ((a * t + b) * t + c) * t + d
+
+    def point(self, u: float) -> tuple[float, float]:
+        """:meth:`value` of a two-dimensional curve, as a pair (the same arithmetic)."""
+        x = self._x
+        i = min(max(bisect.bisect_right(x, u) - 1, 0), len(x) - 1)
+        t = u - x[i]
+        (a, b, c, d), (e, f, g, h) = self._c[i]
+        return ((a * t + b) * t + c) * t + d, ((e * t + f) * t + g) * t + h
+
     def derivatives(self, u: float) -> list[tuple[float, float, float, float]]:
         """(value, first, second, third derivative) in each output dimension at ``u``."""
         coeffs, t = self._piece(u)
@@ -364,12 +380,11 @@ class ReferenceTrajectory:
     def _parameter_scalar(self, s: float) -> float:
         """:meth:`parameter_at_arclength` for one arc length, in plain floats."""
         s = min(max(s, 0.0), self._tables[4])
-        return min(max(self._fast_u.value(s)[0], 0.0), 1.0)
+        return min(max(self._fast_u.scalar(s), 0.0), 1.0)
 
     def _position_scalar(self, s: float) -> tuple[float, float]:
         """:meth:`positions_at_arclength` for one arc length, in plain floats."""
-        x, y = self._fast_p.value(self._parameter_scalar(s))
-        return x, y
+        return self._fast_p.point(self._parameter_scalar(s))
 
     def _geometry_scalar(self, s: float) -> tuple[float, float, float, float, float]:
         """:meth:`_geometry` for one arc length, in plain floats."""
