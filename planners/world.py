@@ -210,6 +210,10 @@ class WorldMap:
         if arrays is None:
             arrays = _RayArrays(self)
             object.__setattr__(self, "_rays", arrays)
+        if len(o) <= _RayArrays.FEW_RAYS and len(o) == len(d):
+            out = arrays.cast_few(o.tolist(), d.tolist())
+            if out is not None:
+                return np.array(out, dtype=np.float64)
         # Each array operation below is the one the textbook formulas spell, on all rays and
         # all obstacles (and, for the slabs, all four box sides) at once.
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -424,7 +428,11 @@ _SLAB_NAN = np.array([-np.inf, np.inf, -np.inf, np.inf])
 
 
 class _RayArrays:
-    """The map's arrays in the shapes :meth:`WorldMap.raycast` broadcasts, made on first use."""
+    """The map's arrays in the shapes :meth:`WorldMap.raycast` broadcasts, made on first use,
+    and the same map as plain floats for :meth:`cast_few`."""
+
+    #: Up to this many rays, :meth:`WorldMap.raycast` casts each in plain floats.
+    FEW_RAYS = 16
 
     def __init__(self, world: WorldMap) -> None:
         self.size = np.array([world.width_m, world.height_m])
@@ -432,6 +440,74 @@ class _RayArrays:
         self.sides = b[:, [0, 2, 1, 3]].copy() if len(b) else None
         self.centres = c[None, :, :2].copy() if len(c) else None
         self.radii_sq = c[None, :, 2] ** 2 if len(c) else None
+        self.width_m, self.height_m = float(world.width_m), float(world.height_m)
+        self.box_sides = [tuple(row) for row in b[:, [0, 2, 1, 3]].tolist()]
+        self.circle_rows = [(x, y, r * r) for x, y, r in c.tolist()]
+
+    def cast_few(
+        self, origins: list[list[float]], directions: list[list[float]]
+    ) -> list[float] | None:
+        """:meth:`WorldMap.raycast` of a few rays (lists of ``[x, y]``), one ray at a time in
+        plain floats: the same operations on the same numbers as the array pass, so the same
+        distances. ``None`` (the caller takes the array pass) when a ray has a zero or
+        non-finite component, where the array pass's ``inf`` and ``nan`` rules apply.
+
+        A box is skipped once the ray's entry into its x or y slab is no nearer than the best
+        hit so far, or the ray leaves that slab behind its origin: either way the array pass's
+        value for it (its entry, at least that far, or ``inf``) cannot lower the minimum.
+        """
+        width, height = self.width_m, self.height_m
+        out = []
+        for (ox, oy), (dx, dy) in zip(origins, directions, strict=True):
+            if dx == 0.0 or dy == 0.0:
+                return None
+            ix = 1.0 / dx
+            iy = 1.0 / dy
+            check = ox + oy + ix + iy
+            if check - check != 0.0:  # inf or nan somewhere
+                return None
+            # The arena walls: the exit of the ray from [0, W] x [0, H], per axis.
+            ex = (width - ox) * ix if dx > 0.0 else -ox * ix
+            ey = (height - oy) * iy if dy > 0.0 else -oy * iy
+            best = ex if ex <= ey else ey
+            if not best >= 0.0:
+                best = 0.0
+            for x0, x1, y0, y1 in self.box_sides:  # slab method
+                t0 = (x0 - ox) * ix
+                t1 = (x1 - ox) * ix
+                if t0 <= t1:
+                    lo_x, hi_x = t0, t1
+                else:
+                    lo_x, hi_x = t1, t0
+                if lo_x >= best or hi_x < 0.0:
+                    continue
+                t2 = (y0 - oy) * iy
+                t3 = (y1 - oy) * iy
+                if t2 <= t3:
+                    lo_y, hi_y = t2, t3
+                else:
+                    lo_y, hi_y = t3, t2
+                near = lo_x if lo_x >= lo_y else lo_y
+                far = hi_x if hi_x <= hi_y else hi_y
+                ahead = near if near >= 0.0 else 0.0
+                if far >= ahead and ahead < best:
+                    best = ahead
+            for cx, cy, radius_sq in self.circle_rows:
+                rx = ox - cx
+                ry = oy - cy
+                bq = rx * dx + ry * dy
+                cq = (rx * rx + ry * ry) - radius_sq
+                disc = bq * bq - cq
+                if disc >= 0.0:
+                    root = math.sqrt(disc)
+                    if -bq + root >= 0.0:
+                        t = 0.0 if cq <= 0.0 else -bq - root
+                        if not t >= 0.0:
+                            t = 0.0
+                        if t < best:
+                            best = t
+            out.append(best)
+        return out
 
 
 class _CellIndex:

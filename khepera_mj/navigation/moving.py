@@ -55,17 +55,37 @@ class MotionEstimate:
         self, time_s: float, points: np.ndarray, xy: np.ndarray
     ) -> tuple[np.ndarray | None, np.ndarray | None]:
         """Adds this period's unexpected hits; returns (cluster points, velocity) if moving."""
-        distance = np.hypot(*(points - xy).T) if len(points) else np.zeros(0)
-        within = distance <= self.range_m
-        near = points[within]
-        if len(near) == 0:
+        if len(points) == 0:
             self._times, self._centres = [], []
             return None, None
-        nearest = near[int(np.argmin(distance[within]))]
-        cluster = near[np.hypot(*(near - nearest).T) <= self.cluster_m]
-        centre = cluster.mean(axis=0)
-        if self._centres and np.hypot(*(centre - self._centres[-1])) > self.jump_m:
+        rows = np.asarray(points, dtype=float).reshape(-1, 2).tolist()
+        x, y = (float(v) for v in xy)
+        distance = np.hypot([px - x for px, _ in rows], [py - y for _, py in rows]).tolist()
+        near = [(d, row) for d, row in zip(distance, rows, strict=True) if d <= self.range_m]
+        if not near:
             self._times, self._centres = [], []
+            return None, None
+        least = near[0][0]
+        nearest = near[0][1]
+        for d, row in near[1:]:  # the first of the nearest, as argmin takes it
+            if d < least:
+                least, nearest = d, row
+        if len(near) == 1:
+            cluster = [nearest]  # 0 m from itself
+        else:
+            nx, ny = nearest
+            gaps = np.hypot([r[0] - nx for _, r in near], [r[1] - ny for _, r in near]).tolist()
+            cluster = [r for (_, r), g in zip(near, gaps, strict=True) if g <= self.cluster_m]
+        # The mean, as mean(axis=0) takes it: the points added in order, over their count.
+        cx, cy = cluster[0]
+        for r in cluster[1:]:
+            cx += r[0]
+            cy += r[1]
+        centre = (cx / len(cluster), cy / len(cluster))
+        if self._centres:
+            last = self._centres[-1]
+            if np.hypot(centre[0] - last[0], centre[1] - last[1]) > self.jump_m:
+                self._times, self._centres = [], []
         self._times.append(time_s)
         self._centres.append(centre)
         while self._times[0] < time_s - self.window_s:
@@ -78,7 +98,7 @@ class MotionEstimate:
         velocity = np.polyfit(t, c, 1)[0]
         if np.hypot(*velocity) < self.moving_mps:
             return None, None
-        return cluster, velocity
+        return np.array(cluster, dtype=float), velocity
 
 
 def has_gone_by(

@@ -84,12 +84,16 @@ class ObstacleMemory:
     def clear(self) -> None:
         """Forgets every point."""
         self._points = np.zeros((0, 2))
-        self._seen_s = np.zeros(0)
         self._ray = np.zeros((0, 2))  # the direction of the ray that hit each point
-        self._proved = np.zeros(0, dtype=int)  # periods in a row each was proved gone
+        # The same points as lists (for the plain-float merge test), and, as lists, when each
+        # was last seen and for how many periods in a row it was proved gone: those change
+        # most periods, the points and rays seldom (a new hit mostly refreshes one).
+        self._rows: list[list[float]] = []
+        self._seen_s: list[float] = []
+        self._proved: list[int] = []
 
     def __len__(self) -> int:
-        return len(self._points)
+        return len(self._rows)
 
     @property
     def points(self) -> np.ndarray:
@@ -101,32 +105,58 @@ class ObstacleMemory:
     @property
     def proved_periods(self) -> np.ndarray:
         """For each remembered point, for how many periods in a row a ray proved it gone."""
-        return self._proved.copy()
+        return np.array(self._proved, dtype=int)
+
+    def _keep(self, keep: list[bool] | np.ndarray) -> None:
+        """Keeps the points marked in ``keep`` (bool per point), forgets the others."""
+        index = np.flatnonzero(keep)
+        self._points, self._ray = self._points[index], self._ray[index]
+        rows = index.tolist()
+        self._rows = [self._rows[i] for i in rows]
+        self._seen_s = [self._seen_s[i] for i in rows]
+        self._proved = [self._proved[i] for i in rows]
 
     def remember(self, points: np.ndarray, time_s: float, xy: np.ndarray) -> None:
         """Forgets the points older than ``memory_s``, then adds ``points`` (N, 2), seen at
         ``time_s`` from the robot at ``xy``; a new point within ``MERGE_M`` of a remembered one
         refreshes it instead."""
-        keep = time_s - self._seen_s <= self.params.memory_s
-        if keep.all():  # nothing forgotten (the arrays are never changed in place)
-            memory, seen, ray, proved = self._points, self._seen_s, self._ray, self._proved
-        else:
-            memory, seen, ray = self._points[keep], self._seen_s[keep], self._ray[keep]
-            proved = self._proved[keep]
+        memory_s = self.params.memory_s
+        keep = [time_s - s <= memory_s for s in self._seen_s]
+        if not all(keep):
+            self._keep(keep)
         points = np.asarray(points, dtype=float).reshape(-1, 2)
-        if len(points):
-            if len(memory):
-                near = pairwise(memory, points) < MERGE_M
-                refreshed = near.any(axis=1)
-                seen = np.where(refreshed, time_s, seen)
-                proved = np.where(refreshed, 0, proved)
-                points = points[~near.any(axis=0)]
-            memory = np.vstack((memory, points))
-            seen = np.concatenate((seen, np.full(len(points), time_s)))
-            away = points - xy
-            ray = np.vstack((ray, away / np.maximum(np.hypot(*away.T), 1e-9)[:, None]))
-            proved = np.concatenate((proved, np.zeros(len(points), dtype=int)))
-        self._points, self._seen_s, self._ray, self._proved = memory, seen, ray, proved
+        if not len(points):
+            return
+        new = points.tolist()
+        rows = self._rows
+        if rows:
+            # pairwise(memory, points) < MERGE_M, one np.hypot of every pair
+            dx = [mx - px for mx, _ in rows for px, _ in new]
+            dy = [my - py for _, my in rows for _, py in new]
+            near = (np.hypot(dx, dy) < MERGE_M).tolist()
+            n = len(new)
+            merged = [False] * n
+            seen, proved = self._seen_s, self._proved
+            for i in range(len(rows)):
+                pairs = near[i * n : (i + 1) * n]
+                if any(pairs):  # refreshed
+                    seen[i] = time_s
+                    proved[i] = 0
+                    for j, hit in enumerate(pairs):
+                        merged[j] = merged[j] or hit
+            new = [p for p, m in zip(new, merged, strict=True) if not m]
+            if not new:
+                return
+        x, y = (float(v) for v in xy)
+        away_x = [px - x for px, _ in new]
+        away_y = [py - y for _, py in new]
+        norms = np.maximum(np.hypot(away_x, away_y), 1e-9).tolist()
+        rays = [(ax / d, ay / d) for ax, ay, d in zip(away_x, away_y, norms, strict=True)]
+        self._points = np.vstack((self._points, new))
+        self._ray = np.vstack((self._ray, rays))
+        self._rows = rows + new
+        self._seen_s = self._seen_s + [time_s] * len(new)
+        self._proved = self._proved + [0] * len(new)
 
     def carve(
         self,
@@ -149,7 +179,7 @@ class ObstacleMemory:
                 no point is seen through).
             rays: :func:`sensor_rays` of ``pose`` and ``ranges_m`` when the caller has them.
         """
-        if len(self._points) == 0:
+        if not self._rows:
             return
         if rays is None:
             rays = sensor_rays(
@@ -160,18 +190,21 @@ class ObstacleMemory:
                 self.layout.rim_radius_m,
             )
         origin, direction, reach = rays
-        rel = self._points[None, :, :] - origin[:, None, :]
-        along = (rel * direction[:, None, :]).sum(axis=2)
-        signed = rel[..., 0] * direction[:, None, 1] - rel[..., 1] * direction[:, None, 0]
+        points = self._points
+        rel_x = points[None, :, 0] - origin[:, 0:1]
+        rel_y = points[None, :, 1] - origin[:, 1:2]
+        dx, dy = direction[:, 0:1], direction[:, 1:2]
+        along = rel_x * dx + rel_y * dy
+        signed = rel_x * dy - rel_y * dx
         across = np.abs(signed)
         short = (along > 0.0) & (along < reach[:, None] - 0.03)
         seen_through = (across < 0.015) & short
         if not seen_through.any():  # nothing seen through: nothing proved gone either
             if forget is not None:
-                self._proved = np.zeros_like(self._proved)
+                self._proved = [0] * len(self._proved)
             return
         keep = ~seen_through.any(axis=0)
-        carved = self._points[~keep]
+        carved = points[~keep]
         if forget is not None:
             # A ray that sees through a remembered point proves it gone if it runs along the
             # ray that hit it (the same line of sight now reaches farther), or crosses a
@@ -187,18 +220,18 @@ class ObstacleMemory:
             )
             crossed = np.zeros(len(carved), dtype=bool)
             crossed[columns[aligned]] = True
-            near = pairwise(carved, self._points) <= p.proof_surface_m
+            near = pairwise(carved, points) <= p.proof_surface_m
             for ray, k in zip(ray_ids, columns, strict=True):
                 if not crossed[k]:
                     side = signed[ray, near[k] & short[ray]]
                     crossed[k] = (side > p.proof_ray_m).any() and (side < -p.proof_ray_m).any()
             now = np.zeros(len(keep), dtype=bool)
             now[~keep] = crossed
-            self._proved = np.where(now, self._proved + 1, 0)
-            proved = self._proved[~keep] >= p.proof_periods
+            proved_now = np.where(now, np.array(self._proved, dtype=int) + 1, 0)
+            self._proved = proved_now.tolist()
+            proved = proved_now[~keep] >= p.proof_periods
             keep[~keep] = ~np.asarray(forget(carved, proved), dtype=bool)
-        self._points, self._seen_s = self._points[keep], self._seen_s[keep]
-        self._ray, self._proved = self._ray[keep], self._proved[keep]
+        self._keep(keep)
 
 
 class Perception:
@@ -231,6 +264,9 @@ class Perception:
         self._angles = layout.angles_rad
         self._max_ranges = layout.max_ranges_m
         self._fans = layout.beam_half_angles_rad
+        self._has_fans = bool(self._fans.any())
+        self._rim = float(layout.rim_radius_m)
+        self._max_list = self._max_ranges.tolist()
 
     def reset(self) -> None:
         """Nothing remembered, no tracks (the moving-obstacle tracker is reset by its owner)."""
@@ -239,14 +275,74 @@ class Perception:
             self.tracker.reset()
             self.rays.clear()
 
+    def _bearings(self, heading: float) -> tuple[list[float], list[float], tuple | None]:
+        """Cosine and sine of each sensor's axis (world frame) at ``heading``, and for sensors
+        with a cone those of its edge rays (``None`` when every sensor is a single ray).
+
+        One ``np.cos`` / ``np.sin`` of all the sensors: element by element the same numbers
+        as of any subset of them.
+        """
+        axis = heading + self._angles
+        cos, sin = np.cos(axis).tolist(), np.sin(axis).tolist()
+        if not self._has_fans:
+            return cos, sin, None
+        # The edge rays axis + fan * (1, -1): the same sums as axis + fan and axis - fan.
+        left, right = axis + self._fans, axis - self._fans
+        edges = (
+            np.cos(left).tolist(), np.sin(left).tolist(),
+            np.cos(right).tolist(), np.sin(right).tolist(),
+        )  # fmt: skip
+        return cos, sin, edges
+
+    def _unexpected(
+        self, x: float, y: float, ranges: list[float], cos: list[float], sin: list[float],
+        edges: tuple | None,
+    ) -> list[bool]:  # fmt: skip
+        """:meth:`unexpected_mask` on plain floats (the same operations, one sensor at a time
+        but for one :meth:`WorldMap.raycast` of all their rays)."""
+        ok = [i for i, r in enumerate(ranges) if 0.0 < r < math.inf]  # usable()
+        mask = [False] * len(ranges)
+        if not ok:
+            return mask
+        rim = self._rim
+        origins, directions = [], []
+        for i in ok:
+            c, s = cos[i], sin[i]
+            origin = (c * rim + x, s * rim + y)
+            if edges is None:
+                origins.append(origin)
+                directions.append((c, s))
+            else:
+                origins += (origin, origin, origin)
+                directions += ((c, s), (edges[0][i], edges[1][i]), (edges[2][i], edges[3][i]))
+        expected = self.known_map.raycast(origins, directions).tolist()
+        if edges is not None:
+            expected = [min(expected[k : k + 3]) for k in range(0, len(expected), 3)]
+        tolerance = self.params.known_tolerance_m
+        for i, e in zip(ok, expected, strict=True):
+            mask[i] = ranges[i] < e - tolerance
+        return mask
+
     def hit_points(self, pose: Sequence[float], ranges_m: np.ndarray) -> np.ndarray:
         """World-frame points (N, 2) of the finite readings (IR first, then ultrasonic)."""
-        ranges = np.asarray(ranges_m, dtype=float)
-        finite = usable(ranges)
-        x, y, a = pose
-        bearing = a + self._angles[finite]
-        reach = self.layout.rim_radius_m + ranges[finite]
-        return _columns((x + reach * np.cos(bearing), y + reach * np.sin(bearing)))
+        x, y, a = (float(v) for v in pose)
+        ranges = np.asarray(ranges_m, dtype=float).tolist()
+        cos, sin, _ = self._bearings(a)
+        use = [0.0 < r < math.inf for r in ranges]  # usable()
+        return self._hits(x, y, ranges, use, cos, sin)
+
+    def _hits(
+        self, x: float, y: float, ranges: list[float], which: list[bool], cos: list[float],
+        sin: list[float],
+    ) -> np.ndarray:  # fmt: skip
+        """The points (N, 2) of the readings marked in ``which`` (usable ones)."""
+        rim = self._rim
+        points = []
+        for r, w, c, s in zip(ranges, which, cos, sin, strict=True):
+            if w:
+                reach = rim + r
+                points.append((x + reach * c, y + reach * s))
+        return np.array(points, dtype=float).reshape(-1, 2)
 
     def unexpected_mask(self, pose: Sequence[float], ranges_m: np.ndarray) -> np.ndarray:
         """Which readings the known map does not explain (bool per sensor).
@@ -256,48 +352,63 @@ class Perception:
         known surface along the sensor's rays is no farther than the reading plus
         ``known_tolerance_m``; anything nearer is unexpected, and is placed on the axis.
         """
-        ranges = np.asarray(ranges_m, dtype=float)
-        ok = usable(ranges)
-        if not ok.any():
-            return ok
-        x, y, a = pose
-        axis = a + self._angles[ok]
-        origins = _columns((np.cos(axis), np.sin(axis))) * self.layout.rim_radius_m
-        origins += (x, y)
-        fans = self._fans[ok]
-        if fans.any():
-            fan = axis[:, None] + fans[:, None] * np.array([0.0, 1.0, -1.0])
-            directions = np.stack((np.cos(fan), np.sin(fan)), axis=2).reshape(-1, 2)
-            expected = self.known_map.raycast(np.repeat(origins, 3, axis=0), directions)
-            expected = expected.reshape(-1, 3).min(axis=1)
-        else:  # single-ray sensors: the cone is its axis
-            directions = _columns((np.cos(axis), np.sin(axis)))
-            expected = self.known_map.raycast(origins, directions)
-        mask = np.zeros(len(ranges), dtype=bool)
-        mask[ok] = ranges[ok] < expected - self.params.known_tolerance_m
-        return mask
+        x, y, a = (float(v) for v in pose)
+        ranges = np.asarray(ranges_m, dtype=float).tolist()
+        cos, sin, edges = self._bearings(a)
+        return np.array(self._unexpected(x, y, ranges, cos, sin, edges), dtype=bool)
 
     def unexpected_points(self, pose: Sequence[float], ranges_m: np.ndarray) -> np.ndarray:
         """World-frame points (N, 2) of the readings the known map does not explain."""
-        ranges = np.asarray(ranges_m, dtype=float)
-        unexpected = self.unexpected_mask(pose, ranges)
-        return self.hit_points(pose, np.where(unexpected, ranges, np.inf))
+        x, y, a = (float(v) for v in pose)
+        ranges = np.asarray(ranges_m, dtype=float).tolist()
+        cos, sin, edges = self._bearings(a)
+        unexpected = self._unexpected(x, y, ranges, cos, sin, edges)
+        return self._hits(x, y, ranges, unexpected, cos, sin)
 
     def cone_points(
         self, pose: np.ndarray, ranges_m: np.ndarray, unexpected: np.ndarray
     ) -> np.ndarray:
         """Points at the reading's range on the axis and both edge rays of each unexpected
         reading's cone (3 N, 2)."""
-        if not unexpected.any():
-            return np.zeros((0, 2))
-        x, y, a = pose
-        axis = a + self._angles[unexpected]
-        origins = _columns((np.cos(axis), np.sin(axis))) * self.layout.rim_radius_m
-        fan = axis[:, None] + self._fans[unexpected][:, None] * np.array([0.0, 1.0, -1.0])
-        reach = np.asarray(ranges_m, dtype=float)[unexpected][:, None]
-        px = x + origins[:, :1] + reach * np.cos(fan)
-        py = y + origins[:, 1:] + reach * np.sin(fan)
-        return _columns((px.ravel(), py.ravel()))
+        x, y, a = (float(v) for v in pose)
+        ranges = np.asarray(ranges_m, dtype=float).tolist()
+        cos, sin, edges = self._bearings(a)
+        return self._cones(x, y, ranges, np.asarray(unexpected).tolist(), cos, sin, edges)
+
+    def _cones(
+        self, x: float, y: float, ranges: list[float], unexpected: list[bool],
+        cos: list[float], sin: list[float], edges: tuple | None,
+    ) -> np.ndarray:  # fmt: skip
+        """:meth:`cone_points` on plain floats."""
+        rim = self._rim
+        points = []
+        for i, u in enumerate(unexpected):
+            if u:
+                r, c, s = ranges[i], cos[i], sin[i]
+                ox, oy = x + c * rim, y + s * rim
+                if edges is None:  # every ray of the cone is its axis
+                    point = (ox + r * c, oy + r * s)
+                    points += (point, point, point)
+                else:
+                    points += (
+                        (ox + r * c, oy + r * s),
+                        (ox + r * edges[0][i], oy + r * edges[1][i]),
+                        (ox + r * edges[2][i], oy + r * edges[3][i]),
+                    )
+        return np.array(points, dtype=float).reshape(-1, 2)
+
+    def _rays(
+        self, x: float, y: float, ranges: list[float], cos: list[float], sin: list[float]
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:func:`sensor_rays` on plain floats (one array of all of it, and views of that)."""
+        rim = self._rim
+        rows = []
+        for r, limit, c, s in zip(ranges, self._max_list, cos, sin, strict=True):
+            reach = r if r - r == 0.0 else limit  # finite, or the maximum range
+            if reach > 0.0:
+                rows.append((x + rim * c, y + rim * s, c, s, reach))
+        table = np.array(rows, dtype=float).reshape(-1, 5)
+        return table[:, 0:2], table[:, 2:4], table[:, 4]
 
     def _track(
         self, rays: tuple[np.ndarray, np.ndarray, np.ndarray], seen: np.ndarray, time_s: float
@@ -320,8 +431,12 @@ class Perception:
         pose = np.asarray(pose, dtype=float)
         xy = pose[:2]
         ranges_m = np.asarray(ranges_m, dtype=float)
-        unexpected = self.unexpected_mask(pose, ranges_m)
-        seen = self.hit_points(pose, np.where(unexpected, ranges_m, np.inf))
+        x, y, a = pose.tolist()
+        ranges = ranges_m.tolist()
+        cos, sin, edges = self._bearings(a)
+        unexpected_list = self._unexpected(x, y, ranges, cos, sin, edges)
+        unexpected = np.array(unexpected_list, dtype=bool)
+        seen = self._hits(x, y, ranges, unexpected_list, cos, sin)
         moving = self.moving
         moving_points, moving_velocity = moving.update(time_s, seen, xy)
         tracing = moving.tracing(time_s)
@@ -329,9 +444,7 @@ class Perception:
         carving = (moving_points is not None or tracing) and len(self.memory)
         rays = None
         if carving or self.tracker is not None:
-            rays = sensor_rays(
-                pose, ranges_m, self._angles, self._max_ranges, self.layout.rim_radius_m
-            )
+            rays = self._rays(x, y, ranges, cos, sin)
         if carving:
             # Something moves: the trail it leaves in the memory is not there any more, and
             # (while yielding is on) that trail is where it sweeps.
@@ -357,7 +470,7 @@ class Perception:
             unexpected=unexpected,
             seen=seen,
             memory=memory,
-            cone_points=self.cone_points(pose, ranges_m, unexpected),
+            cone_points=self._cones(x, y, ranges, unexpected_list, cos, sin, edges),
             moving_points=moving_points,
             moving_velocity_mps=moving_velocity,
             tracks=tracks,

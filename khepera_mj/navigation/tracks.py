@@ -28,8 +28,10 @@ Pure numpy/scipy, world frame (x, y in m, t in s).
 
 from __future__ import annotations
 
+import collections
 import dataclasses
 import enum
+import math
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
@@ -89,20 +91,35 @@ def cluster_points(points: np.ndarray, link_m: float) -> list[np.ndarray]:
         The index arrays of the clusters, in the order of their first point.
     """
     points = np.asarray(points, dtype=float).reshape(-1, 2)
-    if len(points) <= 1:
-        return [np.zeros(1, dtype=np.intp)] if len(points) else []
+    return [np.array(c, dtype=np.intp) for c in _clusters(points, link_m)]
+
+
+def _clusters(points: np.ndarray, link_m: float) -> list[list[int]]:
+    """:func:`cluster_points` as index lists: the connected components of the link relation
+    (one ``np.hypot`` of all pairs), each in increasing order, by their first point. At a few
+    points a period a plain search is several times cheaper than a graph library's input
+    validation, or than the transitive closure by matrix products."""
+    n = len(points)
+    if n <= 1:
+        return [[0]] if n else []
     gaps = np.hypot(*(points[:, None, :] - points[None, :, :]).transpose(2, 0, 1))
-    # The transitive closure of the link relation by repeated squaring (a few small matrix
-    # products): at a few dozen points a period this is several times cheaper than
-    # scipy.sparse.csgraph.connected_components, whose input validation dominates its cost.
-    reach = (gaps <= link_m).astype(np.float64)
-    while True:
-        wider = ((reach @ reach) > 0.0).astype(np.float64)
-        if np.array_equal(wider, reach):
-            break
-        reach = wider
-    first = reach.argmax(axis=1)  # each point's cluster, named by its first point
-    return [np.flatnonzero(first == i) for i in np.unique(first)]
+    linked = (gaps <= link_m).tolist()
+    label = [-1] * n
+    clusters = []
+    for i in range(n):
+        if label[i] >= 0:
+            continue
+        label[i] = i
+        members, frontier = [i], [i]
+        while frontier:
+            row = linked[frontier.pop()]
+            for j in range(i + 1, n):
+                if row[j] and label[j] < 0:
+                    label[j] = i
+                    members.append(j)
+                    frontier.append(j)
+        clusters.append(sorted(members))
+    return clusters
 
 
 class _Filter:
@@ -119,37 +136,80 @@ class _Filter:
         self.confirmed = False
         self.intruded_s = -np.inf  # when its points last lay in space recently seen free
 
-    def predict(self, time_s: float, accel: float) -> None:
+    def predict(self, time_s: float, model: _Model) -> None:
         dt = time_s - self.time_s
         if dt <= 0:
             return
-        F = np.eye(4)
-        F[0, 2] = F[1, 3] = dt
-        # G G^T of the acceleration noise's G = [[h, 0], [0, h], [dt, 0], [0, dt]] (h = dt^2 / 2):
-        # each entry is one product, so written out it is the same numbers as the matrix product.
-        h = 0.5 * dt * dt
-        hh, hd, dd = h * h, h * dt, dt * dt
-        noise = np.array(
-            [[hh, 0.0, hd, 0.0], [0.0, hh, 0.0, hd], [hd, 0.0, dd, 0.0], [0.0, hd, 0.0, dd]]
-        )
+        F, F_T, noise = model.transition(dt)
         self.x = F @ self.x
-        self.P = F @ self.P @ F.T + accel**2 * noise
+        self.P = F @ self.P @ F_T + noise
         self.time_s = time_s
 
-    def correct(self, centre: np.ndarray, radius: float, time_s: float, p) -> None:
+    def correct(
+        self, centre: tuple[float, float], radius: float, time_s: float, model: _Model
+    ) -> None:
         # The measurement is the position (H = [I 0]): H P H^T, P H^T and H x are slices of
         # P and x, K H is K beside zeros (the same numbers as the products with H).
-        S = self.P[:2, :2] + np.eye(2) * p.measurement_m**2
-        K = self.P[:, :2] @ np.linalg.inv(S)
-        self.x = self.x + K @ (centre - self.x[:2])
-        gain = np.eye(4)
+        p = model.params
+        P = self.P
+        K = P[:, :2] @ model.inverse(P[:2, :2].tolist())
+        x = self.x
+        x0, x1 = x[:2].tolist()
+        self.x = x + K @ np.array((centre[0] - x0, centre[1] - x1))
+        gain = model.eye4.copy()
         gain[:, :2] -= K
-        self.P = gain @ self.P
+        self.P = gain @ P
         self.radius = max(radius, (1.0 - p.extent_gain) * self.radius + p.extent_gain * radius)
         self.hits += 1
         self.last_seen_s = time_s
         if self.hits >= p.confirm_hits:
             self.confirmed = True
+
+
+class _Model:
+    """The constant-velocity model's matrices (internal): the transition and the noise of a
+    period's ``dt``, made once for every track of the period (they all refer to the last
+    update's time), and the constant ones."""
+
+    def __init__(self, params: TrackParams) -> None:
+        self.params = params
+        self._measurement = (np.eye(2) * params.measurement_m**2).tolist()
+        self.eye4 = np.eye(4)
+        self._dt: float | None = None
+        self._made: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+
+    def inverse(self, block: list[list[float]]) -> np.ndarray:
+        """``inv(S)`` of the innovation covariance ``S = P_xy + R`` of a position block
+        ``P_xy`` (2 x 2, as lists).
+
+        The x and y axes never mix (the model, its noise and the measurement treat them
+        alike and apart), so ``S`` is diagonal: its inverse by LU (what ``np.linalg.inv``
+        does) is then exactly ``diag(1 / a, 1 / d)`` with zeros of sign ``+``, taken without
+        the solver's call overhead; any other ``S`` goes to the solver.
+        """
+        (p00, p01), (p10, p11) = block
+        (m00, m01), (m10, m11) = self._measurement
+        a, b, c, d = p00 + m00, p01 + m01, p10 + m10, p11 + m11
+        if b == 0.0 and c == 0.0 and 0.0 < a < math.inf and 0.0 < d < math.inf:
+            return np.array(((1.0 / a, 0.0), (0.0, 1.0 / d)))
+        return np.linalg.inv(np.array(((a, b), (c, d))))
+
+    def transition(self, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``F``, its transpose (a view, as ``F.T``) and the acceleration noise ``Q`` of a
+        ``dt`` (s) step; never written to."""
+        if dt != self._dt or self._made is None:
+            F = np.eye(4)
+            F[0, 2] = F[1, 3] = dt
+            # G G^T of the acceleration noise's G = [[h, 0], [0, h], [dt, 0], [0, dt]]
+            # (h = dt^2 / 2): each entry is one product, so written out it is the same
+            # numbers as the matrix product.
+            h = 0.5 * dt * dt
+            hh, hd, dd = h * h, h * dt, dt * dt
+            noise = np.array(
+                [[hh, 0.0, hd, 0.0], [0.0, hh, 0.0, hd], [hd, 0.0, dd, 0.0], [0.0, hd, 0.0, dd]]
+            )
+            self._dt, self._made = dt, (F, F.T, self.params.accel_mps2**2 * noise)
+        return self._made
 
 
 class ObstacleTracker:
@@ -169,6 +229,7 @@ class ObstacleTracker:
         self._next_id = 0
         self._time_s = -np.inf
         self._seen_ids: set[int] = set()
+        self._model = _Model(self.params)
 
     @property
     def tracks(self) -> list[Track]:
@@ -199,39 +260,35 @@ class ObstacleTracker:
         """
         p = self.params
         points = np.asarray(points, dtype=float).reshape(-1, 2)
-        intruded = (
-            np.zeros(len(points), dtype=bool)
-            if intrusions is None
-            else np.asarray(intrusions, dtype=bool).reshape(-1)
-        )
+        if intrusions is None:
+            intruded = [False] * len(points)
+        else:
+            intruded = np.asarray(intrusions, dtype=bool).reshape(-1).tolist()
         self._time_s = float(time_s)
-        for f in self._filters:
-            f.predict(time_s, p.accel_mps2)
-        clusters = cluster_points(points, p.cluster_m)
-        members = [points[c] for c in clusters]
-        centres = np.array([m.mean(axis=0) for m in members]).reshape(-1, 2)
-        spread = zip(members, centres, strict=True)
-        radii = np.array([float(np.hypot(*(m - centre).T).max()) for m, centre in spread])
+        filters = self._filters
+        for f in filters:
+            f.predict(time_s, self._model)
+        clusters = _clusters(points, p.cluster_m)
+        centres, radii = _centres(points, clusters)
         assigned_clusters: set[int] = set()
         self._seen_ids = set()
-        if self._filters and len(clusters):
-            predicted = np.array([f.x[:2] for f in self._filters])
-            cost = np.hypot(*(predicted[:, None, :] - centres[None, :, :]).transpose(2, 0, 1))
-            gate = p.gate_m + np.array([f.radius for f in self._filters])[:, None]
-            big = 1e6
-            if cost.shape == (1, 1):  # one track, one cluster: the only assignment
-                rows, cols = (0,), (0,)
-            else:
-                rows, cols = linear_sum_assignment(np.where(cost <= gate, cost, big))
-            for r, c in zip(rows, cols, strict=True):
-                if cost[r, c] <= gate[r, 0]:
-                    self._filters[r].correct(centres[c], radii[c], time_s, p)
-                    if intruded[clusters[c]].any():
-                        self._filters[r].intruded_s = float(time_s)
-                    assigned_clusters.add(int(c))
-                    self._seen_ids.add(self._filters[r].track_id)
+        if filters and clusters:
+            predicted = [f.x[:2].tolist() for f in filters]
+            dx = [px - cx for px, _ in predicted for cx, _ in centres]
+            dy = [py - cy for _, py in predicted for _, cy in centres]
+            flat = np.hypot(dx, dy).tolist()
+            k = len(centres)
+            cost = [flat[r * k : (r + 1) * k] for r in range(len(filters))]
+            gate = [p.gate_m + f.radius for f in filters]
+            for r, c in _assign(cost, gate):
+                f = filters[r]
+                f.correct(centres[c], radii[c], time_s, self._model)
+                if any(intruded[i] for i in clusters[c]):
+                    f.intruded_s = float(time_s)
+                assigned_clusters.add(c)
+                self._seen_ids.add(f.track_id)
         kept = []
-        for f in self._filters:
+        for f in filters:
             unseen = time_s - f.last_seen_s
             limit = p.coast_s if f.confirmed else p.tentative_coast_s
             if unseen <= limit:
@@ -240,7 +297,7 @@ class ObstacleTracker:
         for c in range(len(clusters)):
             if c not in assigned_clusters:
                 f = _Filter(self._next_id, centres[c], radii[c], time_s, p)
-                if intruded[clusters[c]].any():
+                if any(intruded[i] for i in clusters[c]):
                     f.intruded_s = float(time_s)
                 self._next_id += 1
                 self._filters.append(f)
@@ -256,14 +313,14 @@ class ObstacleTracker:
         else:
             state = TrackState.COASTING
         velocity = f.x[2:].copy()
-        speed = float(np.hypot(*velocity))
-        sigma = float(np.sqrt(max(np.trace(f.P[2:, 2:]) / 2.0, 0.0)))
-        moving = (
-            f.confirmed
-            and speed > p.moving_mps
-            and speed > p.moving_sigmas * sigma
-            and self._time_s - f.intruded_s <= p.evidence_s
-        )
+        moving = False
+        if f.confirmed:  # the speed and its deviation only matter then
+            speed = float(np.hypot(*velocity))
+            if speed > p.moving_mps:
+                sigma = float(np.sqrt(max(np.trace(f.P[2:, 2:]) / 2.0, 0.0)))
+                moving = speed > p.moving_sigmas * sigma and (
+                    self._time_s - f.intruded_s <= p.evidence_s
+                )
         return Track(
             track_id=f.track_id,
             state=state,
@@ -275,6 +332,60 @@ class ObstacleTracker:
             last_seen_s=f.last_seen_s,
             moving=bool(moving),
         )
+
+
+def _centres(
+    points: np.ndarray, clusters: list[list[int]]
+) -> tuple[list[tuple[float, float]], list[float]]:
+    """Each cluster's centre (the mean of its points: their sum in order over their count,
+    as ``mean(axis=0)`` adds them) and radius (the farthest point's ``np.hypot`` from it)."""
+    rows = points.tolist()
+    centres, radii = [], []
+    for members in clusters:
+        if len(members) == 1:
+            x, y = rows[members[0]]
+            centres.append((x / 1, y / 1))
+            # Its offset from its own centre is 0 (for a finite point): no hypot to take.
+            radii.append(0.0 if x - x == 0.0 and y - y == 0.0 else float(np.hypot(x - x, y - y)))
+            continue
+        x, y = rows[members[0]]
+        for i in members[1:]:
+            x += rows[i][0]
+            y += rows[i][1]
+        n = len(members)
+        cx, cy = x / n, y / n
+        centres.append((cx, cy))
+        dx = [rows[i][0] - cx for i in members]
+        dy = [rows[i][1] - cy for i in members]
+        radii.append(float(np.hypot(dx, dy).max()))
+    return centres, radii
+
+
+def _assign(cost: list[list[float]], gate: list[float]) -> list[tuple[int, int]]:
+    """The (track, cluster) pairs of the optimal assignment on ``cost`` (tracks x clusters)
+    with the pairs beyond a track's ``gate`` left out (``linear_sum_assignment`` on the cost
+    with those pairs at a prohibitive 1e6; its pairs beyond the gate dropped).
+
+    With one track or one cluster the optimum is the least cost within the gate, taken
+    directly when it is unique (the assignment then has no other optimum); otherwise, and
+    with several of each, the solver decides.
+    """
+    big = 1e6
+    n_rows, n_cols = len(cost), len(cost[0])
+    if n_rows == 1 or n_cols == 1:
+        within = [
+            (v, r, c) for r, row in enumerate(cost) for c, v in enumerate(row) if v <= gate[r]
+        ]
+        if not within:
+            return []
+        least = min(v for v, _, _ in within)
+        best = [(r, c) for v, r, c in within if v == least]
+        if len(best) == 1 and least < big:
+            return best
+    matrix = np.array(cost)
+    limit = np.array(gate)[:, None]
+    rows, cols = linear_sum_assignment(np.where(matrix <= limit, matrix, big))
+    return [(int(r), int(c)) for r, c in zip(rows, cols, strict=True) if cost[r][c] <= gate[r]]
 
 
 class RayHistory:
@@ -301,41 +412,68 @@ class RayHistory:
 
     def clear(self) -> None:
         """No rays."""
-        # Rows of rays in no particular order (the test is any ray's): a new period's rays
-        # take the rows of expired ones (time -inf: unused), so the arrays stop growing.
-        self._times = np.zeros(0)
-        self._origins = np.zeros((0, 2))
-        self._directions = np.zeros((0, 2))
-        self._reach = np.zeros(0)
+        # The rays in the order they were added (time not decreasing), one row each: origin
+        # x, y, direction x, y and reach less short_m, in rows [_start, _end) of one buffer;
+        # _periods holds (time, first row, end row) of each add, oldest first. The rays a test
+        # takes are then one run of rows (a slice: no masks, no gathering).
+        self._buffer = np.zeros((0, 5))
+        self._start = self._end = 0
+        self._periods: collections.deque[tuple[float, int, int]] = collections.deque()
 
     def add(self, origins: np.ndarray, directions: np.ndarray, reach_m: np.ndarray, time_s: float):
-        """Keeps this period's rays: origins (K, 2), unit directions (K, 2), reach (K,) m."""
+        """Keeps this period's rays: origins (K, 2), unit directions (K, 2), reach (K,) m.
+
+        ``time_s`` is not earlier than that of the rays kept before; rays older than
+        ``window_s`` are forgotten.
+        """
+        time_s = float(time_s)
+        periods = self._periods
+        while periods and periods[0][0] < time_s - self.window_s:
+            self._start = periods.popleft()[2]
+        if not periods:
+            self._start = self._end = 0
         k = len(reach_m)
-        free = np.flatnonzero(self._times < time_s - self.window_s)
-        if len(free) < k:
-            more = k - len(free)
-            self._times = np.concatenate((self._times, np.full(more, -np.inf)))
-            self._origins = np.vstack((self._origins, np.zeros((more, 2))))
-            self._directions = np.vstack((self._directions, np.zeros((more, 2))))
-            self._reach = np.concatenate((self._reach, np.zeros(more)))
-            free = np.concatenate((free, np.arange(len(self._times) - more, len(self._times))))
-        rows = free[:k]
-        self._times[rows] = float(time_s)
-        self._origins[rows] = origins
-        self._directions[rows] = directions
-        self._reach[rows] = reach_m
+        if k == 0:
+            return
+        if self._end + k > len(self._buffer):  # move the kept rows to the front (or grow)
+            kept = self._end - self._start
+            buffer = np.zeros((max(2 * (kept + k), 64), 5))
+            buffer[:kept] = self._buffer[self._start : self._end]
+            shift = self._start
+            self._periods = periods = collections.deque(
+                (t, a - shift, b - shift) for t, a, b in periods
+            )
+            self._buffer, self._start, self._end = buffer, 0, kept
+        rows = self._buffer[self._end : self._end + k]
+        rows[:, 0:2] = origins
+        rows[:, 2:4] = directions
+        rows[:, 4] = reach_m
+        rows[:, 4] -= self.short_m
+        periods.append((time_s, self._end, self._end + k))
+        self._end += k
 
     def intrusions(self, points: np.ndarray, time_s: float) -> np.ndarray:
         """Which of the points (N, 2) lie where a kept ray saw through (bool, N)."""
         points = np.asarray(points, dtype=float).reshape(-1, 2)
         if len(points) == 0:
             return np.zeros(0, dtype=bool)
-        old = (self._times <= time_s - self.min_age_s) & (self._times >= time_s - self.window_s)
-        if not old.any():
+        # The rays of the periods in [time_s - window_s, time_s - min_age_s]: one run of rows.
+        first = last = None
+        for t, a, b in self._periods:
+            if t > time_s - self.min_age_s:
+                break
+            if t >= time_s - self.window_s:
+                if first is None:
+                    first = a
+                last = b
+        if first is None or first == last:
             return np.zeros(len(points), dtype=bool)
-        o, d, reach = self._origins[old], self._directions[old], self._reach[old]
-        rel = points[None, :, :] - o[:, None, :]
-        along = (rel * d[:, None, :]).sum(axis=2)
-        across = np.abs(rel[..., 0] * d[:, None, 1] - rel[..., 1] * d[:, None, 0])
-        inside = (along > 0.0) & (along < reach[:, None] - self.short_m)
+        rays = self._buffer[first:last]
+        x, y = points[:, 0], points[:, 1]
+        rel_x = x[None, :] - rays[:, 0:1]
+        rel_y = y[None, :] - rays[:, 1:2]
+        dx, dy = rays[:, 2:3], rays[:, 3:4]
+        along = rel_x * dx + rel_y * dy
+        across = np.abs(rel_x * dy - rel_y * dx)
+        inside = (along > 0.0) & (along < rays[:, 4:5])
         return ((across < self.across_m) & inside).any(axis=0)
