@@ -204,13 +204,22 @@ class WorldMap:
             Shape (N,): the distance to the first hit (``inf`` when nothing is hit, which only
             happens for a ray starting outside the arena and pointing away from it).
         """
-        o = np.asarray(origins_xy, dtype=np.float64).reshape(-1, 2)
-        d = np.asarray(directions_xy, dtype=np.float64).reshape(-1, 2)
         arrays = self._rays
         if arrays is None:
             arrays = _RayArrays(self)
             object.__setattr__(self, "_rays", arrays)
-        if len(o) <= _RayArrays.FEW_RAYS and len(o) == len(d):
+        few = _RayArrays.FEW_RAYS
+        if (
+            type(origins_xy) is list and type(directions_xy) is list
+            and len(origins_xy) == len(directions_xy) <= few
+            and _RayArrays.float_pairs(origins_xy) and _RayArrays.float_pairs(directions_xy)
+        ):  # fmt: skip
+            out = arrays.cast_few(origins_xy, directions_xy)  # a few rays as plain floats
+            if out is not None:
+                return np.array(out, dtype=np.float64)
+        o = np.asarray(origins_xy, dtype=np.float64).reshape(-1, 2)
+        d = np.asarray(directions_xy, dtype=np.float64).reshape(-1, 2)
+        if len(o) <= few and len(o) == len(d):
             out = arrays.cast_few(o.tolist(), d.tolist())
             if out is not None:
                 return np.array(out, dtype=np.float64)
@@ -443,6 +452,18 @@ class _RayArrays:
         self.width_m, self.height_m = float(world.width_m), float(world.height_m)
         self.box_sides = [tuple(row) for row in b[:, [0, 2, 1, 3]].tolist()]
         self.circle_rows = [(x, y, r * r) for x, y, r in c.tolist()]
+
+    @staticmethod
+    def float_pairs(items: list) -> bool:
+        """Whether ``items`` are pairs (tuples or lists) of Python floats: rays that
+        :meth:`cast_few` takes as they are (the array pass would read them the same)."""
+        for item in items:
+            if type(item) not in (tuple, list) or len(item) != 2:
+                return False
+            x, y = item
+            if type(x) is not float or type(y) is not float:
+                return False
+        return True
 
     def cast_few(
         self, origins: list[list[float]], directions: list[list[float]]

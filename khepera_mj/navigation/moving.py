@@ -203,6 +203,8 @@ class SweptRegion:
 
     def forget(self, time_s: float) -> None:
         """Drops the points older than ``memory_s``."""
+        if not len(self.times_s):
+            return
         keep = time_s - self.times_s <= self.memory_s
         if not keep.all():
             self.points, self.times_s = self.points[keep], self.times_s[keep]

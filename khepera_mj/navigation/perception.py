@@ -83,7 +83,8 @@ class ObstacleMemory:
 
     def clear(self) -> None:
         """Forgets every point."""
-        self._points = np.zeros((0, 2))
+        self._points = np.zeros((0, 2))  # replaced on change, never written to
+        self._view: np.ndarray | None = None  # its read-only view, made once per change
         self._ray = np.zeros((0, 2))  # the direction of the ray that hit each point
         # The same points as lists (for the plain-float merge test), and, as lists, when each
         # was last seen and for how many periods in a row it was proved gone: those change
@@ -98,8 +99,11 @@ class ObstacleMemory:
     @property
     def points(self) -> np.ndarray:
         """The remembered points (M, 2), world frame (m); read-only."""
-        view = self._points.view()
-        view.flags.writeable = False
+        view = self._view
+        if view is None or view.base is not self._points:  # the points were replaced
+            view = self._points.view()
+            view.flags.writeable = False
+            self._view = view
         return view
 
     @property
@@ -199,7 +203,7 @@ class ObstacleMemory:
         across = np.abs(signed)
         short = (along > 0.0) & (along < reach[:, None] - 0.03)
         seen_through = (across < 0.015) & short
-        if not seen_through.any():  # nothing seen through: nothing proved gone either
+        if not np.count_nonzero(seen_through):  # nothing seen through: nothing proved gone
             if forget is not None:
                 self._proved = [0] * len(self._proved)
             return

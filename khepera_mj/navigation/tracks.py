@@ -312,26 +312,21 @@ class ObstacleTracker:
             state = TrackState.CONFIRMED
         else:
             state = TrackState.COASTING
-        velocity = f.x[2:].copy()
+        x = f.x
         moving = False
         if f.confirmed:  # the speed and its deviation only matter then
-            speed = float(np.hypot(*velocity))
+            speed = float(np.hypot(x[2], x[3]))
             if speed > p.moving_mps:
-                sigma = float(np.sqrt(max(np.trace(f.P[2:, 2:]) / 2.0, 0.0)))
+                # The trace of the velocity block: its two (positive) variances added.
+                variance = (float(f.P[2, 2]) + float(f.P[3, 3])) / 2.0
+                sigma = math.sqrt(max(variance, 0.0))
                 moving = speed > p.moving_sigmas * sigma and (
                     self._time_s - f.intruded_s <= p.evidence_s
                 )
         return Track(
-            track_id=f.track_id,
-            state=state,
-            position_m=f.x[:2].copy(),
-            velocity_mps=velocity,
-            covariance=f.P.copy(),
-            radius_m=float(f.radius),
-            hits=f.hits,
-            last_seen_s=f.last_seen_s,
-            moving=bool(moving),
-        )
+            f.track_id, state, x[:2].copy(), x[2:].copy(), f.P.copy(), float(f.radius),
+            f.hits, f.last_seen_s, bool(moving),
+        )  # fmt: skip
 
 
 def _centres(
@@ -412,11 +407,11 @@ class RayHistory:
 
     def clear(self) -> None:
         """No rays."""
-        # The rays in the order they were added (time not decreasing), one row each: origin
-        # x, y, direction x, y and reach less short_m, in rows [_start, _end) of one buffer;
-        # _periods holds (time, first row, end row) of each add, oldest first. The rays a test
-        # takes are then one run of rows (a slice: no masks, no gathering).
-        self._buffer = np.zeros((0, 5))
+        # The rays in the order they were added (time not decreasing), one column each:
+        # origin x, y, direction x, y and reach less short_m, in columns [_start, _end) of one
+        # buffer; _periods holds (time, first column, end column) of each add, oldest first.
+        # The rays a test takes are then one run of columns (slices: no masks, no gathering).
+        self._buffer = np.zeros((5, 0))
         self._start = self._end = 0
         self._periods: collections.deque[tuple[float, int, int]] = collections.deque()
 
@@ -435,29 +430,30 @@ class RayHistory:
         k = len(reach_m)
         if k == 0:
             return
-        if self._end + k > len(self._buffer):  # move the kept rows to the front (or grow)
+        if self._end + k > self._buffer.shape[1]:  # move the kept rays to the front (or grow)
             kept = self._end - self._start
-            buffer = np.zeros((max(2 * (kept + k), 64), 5))
-            buffer[:kept] = self._buffer[self._start : self._end]
+            buffer = np.zeros((5, max(2 * (kept + k), 64)))
+            buffer[:, :kept] = self._buffer[:, self._start : self._end]
             shift = self._start
             self._periods = periods = collections.deque(
                 (t, a - shift, b - shift) for t, a, b in periods
             )
             self._buffer, self._start, self._end = buffer, 0, kept
-        rows = self._buffer[self._end : self._end + k]
-        rows[:, 0:2] = origins
-        rows[:, 2:4] = directions
-        rows[:, 4] = reach_m
-        rows[:, 4] -= self.short_m
+        columns = self._buffer[:, self._end : self._end + k]
+        columns[0:2] = np.asarray(origins, dtype=float).reshape(-1, 2).T
+        columns[2:4] = np.asarray(directions, dtype=float).reshape(-1, 2).T
+        columns[4] = reach_m
+        columns[4] -= self.short_m
         periods.append((time_s, self._end, self._end + k))
         self._end += k
 
     def intrusions(self, points: np.ndarray, time_s: float) -> np.ndarray:
         """Which of the points (N, 2) lie where a kept ray saw through (bool, N)."""
         points = np.asarray(points, dtype=float).reshape(-1, 2)
-        if len(points) == 0:
+        n = len(points)
+        if n == 0:
             return np.zeros(0, dtype=bool)
-        # The rays of the periods in [time_s - window_s, time_s - min_age_s]: one run of rows.
+        # The rays of the periods in [time_s - window_s, time_s - min_age_s]: one run.
         first = last = None
         for t, a, b in self._periods:
             if t > time_s - self.min_age_s:
@@ -467,13 +463,18 @@ class RayHistory:
                     first = a
                 last = b
         if first is None or first == last:
-            return np.zeros(len(points), dtype=bool)
-        rays = self._buffer[first:last]
-        x, y = points[:, 0], points[:, 1]
-        rel_x = x[None, :] - rays[:, 0:1]
-        rel_y = y[None, :] - rays[:, 1:2]
-        dx, dy = rays[:, 2:3], rays[:, 3:4]
-        along = rel_x * dx + rel_y * dy
-        across = np.abs(rel_x * dy - rel_y * dx)
-        inside = (along > 0.0) & (along < rays[:, 4:5])
-        return ((across < self.across_m) & inside).any(axis=0)
+            return np.zeros(n, dtype=bool)
+        o_x, o_y, d_x, d_y, limit = self._buffer[:, first:last]
+        if n == 1:  # one point: the rays as rows, the point as two floats
+            x, y = points[0].tolist()
+            rel_x, rel_y = x - o_x, y - o_y
+        else:  # rays x points
+            o_x, o_y, d_x, d_y = o_x[:, None], o_y[:, None], d_x[:, None], d_y[:, None]
+            limit = limit[:, None]
+            rel_x, rel_y = points[None, :, 0] - o_x, points[None, :, 1] - o_y
+        along = rel_x * d_x + rel_y * d_y
+        across = np.abs(rel_x * d_y - rel_y * d_x)
+        hits = (across < self.across_m) & (along > 0.0) & (along < limit)
+        if n == 1:
+            return np.array([np.count_nonzero(hits) > 0])
+        return hits.any(axis=0)
