@@ -345,8 +345,8 @@ class Perception:
         for r, w, c, s in zip(ranges, which, cos, sin, strict=True):
             if w:
                 reach = rim + r
-                points.append((x + reach * c, y + reach * s))
-        return np.array(points, dtype=float).reshape(-1, 2)
+                points += (x + reach * c, y + reach * s)
+        return np.array(points, dtype=float).reshape(-1, 2)  # from a flat list: cheaper
 
     def unexpected_mask(self, pose: Sequence[float], ranges_m: np.ndarray) -> np.ndarray:
         """Which readings the known map does not explain (bool per sensor).
@@ -391,14 +391,14 @@ class Perception:
                 r, c, s = ranges[i], cos[i], sin[i]
                 ox, oy = x + c * rim, y + s * rim
                 if edges is None:  # every ray of the cone is its axis
-                    point = (ox + r * c, oy + r * s)
-                    points += (point, point, point)
+                    px, py = ox + r * c, oy + r * s
+                    points += (px, py, px, py, px, py)
                 else:
                     points += (
-                        (ox + r * c, oy + r * s),
-                        (ox + r * edges[0][i], oy + r * edges[1][i]),
-                        (ox + r * edges[2][i], oy + r * edges[3][i]),
-                    )
+                        ox + r * c, oy + r * s,
+                        ox + r * edges[0][i], oy + r * edges[1][i],
+                        ox + r * edges[2][i], oy + r * edges[3][i],
+                    )  # fmt: skip
         return np.array(points, dtype=float).reshape(-1, 2)
 
     def _rays(
@@ -410,7 +410,7 @@ class Perception:
         for r, limit, c, s in zip(ranges, self._max_list, cos, sin, strict=True):
             reach = r if r - r == 0.0 else limit  # finite, or the maximum range
             if reach > 0.0:
-                rows.append((x + rim * c, y + rim * s, c, s, reach))
+                rows += (x + rim * c, y + rim * s, c, s, reach)
         table = np.array(rows, dtype=float).reshape(-1, 5)
         return table[:, 0:2], table[:, 2:4], table[:, 4]
 

@@ -191,7 +191,7 @@ class _Model:
         (m00, m01), (m10, m11) = self._measurement
         a, b, c, d = p00 + m00, p01 + m01, p10 + m10, p11 + m11
         if b == 0.0 and c == 0.0 and 0.0 < a < math.inf and 0.0 < d < math.inf:
-            return np.array(((1.0 / a, 0.0), (0.0, 1.0 / d)))
+            return np.array((1.0 / a, 0.0, 0.0, 1.0 / d)).reshape(2, 2)
         return np.linalg.inv(np.array(((a, b), (c, d))))
 
     def transition(self, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
