@@ -194,7 +194,10 @@ class WorldMap:
         """Distance (m) along each ray to the first obstacle surface or arena wall.
 
         A ray starting inside an obstacle hits that obstacle at distance 0. Rays are
-        horizontal, as a rangefinder's are; the map is 2-D.
+        horizontal, as a rangefinder's are; the map is 2-D. Up to ``_RayArrays.FEW_RAYS`` rays
+        (a rangefinder ring's) are cast one at a time in plain floats, the same arithmetic as
+        the array pass (so the same distances) without its per-call overhead; lists of
+        ``(x, y)`` float pairs are then taken as they are.
 
         Args:
             origins_xy: Ray origins, shape (N, 2), world frame (m).

@@ -11,7 +11,9 @@ Each control period :meth:`Perception.perceive`
 4. remembers the unexpected points for ``memory_s``, so that an obstacle that slips out of the
    sensors' cones is not forgotten at once,
 
-and returns it all as one :class:`Percept`. Pure numpy.
+and returns it all as one :class:`Percept`. Numpy, and plain floats where a step's handful of
+readings makes array calls cost more than the arithmetic (the same operations in the same
+order, so the same numbers).
 """
 
 from __future__ import annotations
