@@ -59,7 +59,7 @@ class MotionEstimate:
             self._times, self._centres = [], []
             return None, None
         rows = np.asarray(points, dtype=float).reshape(-1, 2).tolist()
-        x, y = (float(v) for v in xy)
+        x, y = np.asarray(xy, dtype=float).tolist()
         distance = np.hypot([px - x for px, _ in rows], [py - y for _, py in rows]).tolist()
         near = [(d, row) for d, row in zip(distance, rows, strict=True) if d <= self.range_m]
         if not near:

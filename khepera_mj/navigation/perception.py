@@ -141,19 +141,29 @@ class ObstacleMemory:
             dy = [my - py for _, my in rows for _, py in new]
             near = (np.hypot(dx, dy) < MERGE_M).tolist()
             n = len(new)
-            merged = [False] * n
             seen, proved = self._seen_s, self._proved
-            for i in range(len(rows)):
-                pairs = near[i * n : (i + 1) * n]
-                if any(pairs):  # refreshed
-                    seen[i] = time_s
-                    proved[i] = 0
-                    for j, hit in enumerate(pairs):
-                        merged[j] = merged[j] or hit
-            new = [p for p, m in zip(new, merged, strict=True) if not m]
-            if not new:
-                return
-        x, y = (float(v) for v in xy)
+            if n == 1:  # one new hit (the common case): near is one flag per remembered point
+                merged = False
+                for i, hit in enumerate(near):
+                    if hit:  # refreshed
+                        seen[i] = time_s
+                        proved[i] = 0
+                        merged = True
+                if merged:
+                    return
+            else:
+                merged_any = [False] * n
+                for i in range(len(rows)):
+                    pairs = near[i * n : (i + 1) * n]
+                    if any(pairs):  # refreshed
+                        seen[i] = time_s
+                        proved[i] = 0
+                        for j, hit in enumerate(pairs):
+                            merged_any[j] = merged_any[j] or hit
+                new = [p for p, m in zip(new, merged_any, strict=True) if not m]
+                if not new:
+                    return
+        x, y = np.asarray(xy, dtype=float).tolist()
         away_x = [px - x for px, _ in new]
         away_y = [py - y for _, py in new]
         norms = np.maximum(np.hypot(away_x, away_y), 1e-9).tolist()
