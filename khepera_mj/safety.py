@@ -145,6 +145,15 @@ class _Arcs:
         out[:, 1] = self._y + chord * self._sin
         return out
 
+    def positions_many(self, speeds_mps: np.ndarray) -> np.ndarray:
+        """Positions (V, K, 2) on the arcs driven at each of the speeds (V,): for each, the
+        same numbers as :meth:`positions`."""
+        chord = speeds_mps[:, None] * self._times * self._sinc
+        out = np.empty((*chord.shape, 2))
+        out[..., 0] = self._x + chord * self._cos
+        out[..., 1] = self._y + chord * self._sin
+        return out
+
 
 _EPS = float(np.finfo(float).eps)
 
@@ -227,27 +236,11 @@ def shield(
     needed = geometry.body_radius_m + params.stop_distance_m
     movers = _movers(moving_points, moving_velocity_mps, tracks)
     moving = bool(movers)
-    times_m = _linspace(0.0, params.moving_horizon_s, 4 * params.samples)
-
-    times = _linspace(params.horizon_s / params.samples, params.horizon_s, params.samples)
-    arcs: dict[float, tuple[_Arcs, _Arcs | None]] = {}
-
-    def clearance_for(v_try: float, w_try: float = w) -> tuple[float, float]:
-        arc = arcs.get(w_try)  # the arcs' speed-free parts, once per turn rate tried
-        if arc is None:
-            arc = arcs[w_try] = (
-                _Arcs(pose, w_try, times),
-                _Arcs(pose, w_try, times_m) if moving else None,
-            )
-        static = _clearance(arc[0].positions(v_try), points, known_map).min()
-        if not moving:
-            return static, np.inf
-        robot = arc[1].positions(v_try)
-        return static, min(_gap(robot, times_m, *m) for m in movers)
-
     if v == 0.0 and not moving:
         return wheels, 1.0
-    here = _clearance(pose[None, :2], points, known_map)[0]
+    checks = _Checks(pose, points, known_map, params, movers, needed, w)
+    clearance_for, prefetch = checks.clearance_for, checks.prefetch
+    here = checks.here
     slide = geometry.body_radius_m + params.slide_distance_m
 
     def keeps_clear(static: float, sliding: bool = False) -> bool:
@@ -257,9 +250,11 @@ def shield(
             return True
         return here < needed and (static > here + _TOLERANCE_M or (sliding and static >= slide))
 
-    for scale in params.scales:
+    for k, scale in enumerate(params.scales):
         if scale == 0.0 and not moving and v != 0.0:
             break  # standing still is the last resort, after the steering below
+        if k == 1 and v != 0.0:  # the command itself did not pass: the rest at once
+            prefetch([f * v for f in params.scales[1:] if moving or f != 0.0], w)
         static, dynamic = clearance_for(scale * v)
         if (keeps_clear(static) or v == 0.0) and dynamic >= needed + params.moving_margin_m:
             if scale == 1.0:
@@ -278,17 +273,21 @@ def shield(
         turns = _turns(w, params.steer_turns_radps, side)
         for sliding, tried in ((False, turns), (True, (w, *turns))):
             for w_try in tried:
+                prefetch([scale * v for scale in params.scales[:-1]], w_try)
                 for scale in params.scales[:-1]:
                     static, _ = clearance_for(scale * v, w_try)
                     if keeps_clear(static, sliding):
                         return wheel_speeds_from_unicycle(scale * v, w_try, base), scale
         probe = math.copysign(params.scales[-2] * abs(v), v)
+        # Within reach of nothing (see _Checks.clearance_for), every heading keeps clear.
+        clear_ahead = here - checks.reach(probe) >= needed
         for sliding in (False, True):
             for turn in _FREE_HEADING_TURNS_RAD:
                 turn *= side
-                heading = np.array([pose[0], pose[1], pose[2] + turn])
-                arc = predicted_positions(heading, probe, 0.0, times)
-                if keeps_clear(_clearance(arc, points, known_map).min(), sliding):
+                if not clear_ahead:
+                    heading = np.array([pose[0], pose[1], pose[2] + turn])
+                    arc = predicted_positions(heading, probe, 0.0, checks.times)
+                if clear_ahead or keeps_clear(_clearance(arc, points, known_map).min(), sliding):
                     rate = math.copysign(params.unstick_turn_radps, turn)
                     return wheel_speeds_from_unicycle(0.0, rate, base), 0.0
         return wheel_speeds_from_unicycle(0.0, w, base), 0.0
@@ -299,11 +298,13 @@ def shield(
     # and margin will do: then the one nearest the command).
     safe = needed + params.moving_margin_m
     best_v, best = 0.0, (-np.inf, 0.0)
-    for v_try in _escapes(params.escape_speed_mps):
+    escapes = _escapes(params.escape_speed_mps)
+    prefetch(list(escapes), w)
+    for v_try in escapes:
         static, dynamic = clearance_for(v_try)
         if static < min(needed, here):
             continue
-        if v_try != 0.0 and _drives_into(pose, v_try, movers, safe):
+        if v_try != 0.0 and checks.drives_into(v_try, safe):
             continue
         score = (min(dynamic, safe), -abs(v_try - v))
         if score > best:
@@ -337,27 +338,135 @@ def _movers(
     return movers
 
 
-def _gap(robot: np.ndarray, times_s: np.ndarray, points, velocity, extent_m: float) -> float:
-    """Smallest distance (m) from the robot's predicted centres (K, 2) at ``times_s`` to the
-    mover's points predicted at constant velocity, less its extent."""
-    future = points[None, :, :] + times_s[:, None, None] * velocity
-    gaps = np.hypot(*(robot[:, None, :] - future).transpose(2, 0, 1))
-    return float(gaps.min()) - extent_m
+#: Slack (m) on the reach of a predicted arc, far above the rounding of its positions.
+_REACH_SLACK_M = 1e-9
 
 
-def _drives_into(pose: np.ndarray, v_mps: float, movers, reach_m: float) -> bool:
-    """Whether driving at ``v_mps`` along the heading closes on a mover that is within
-    ``reach_m`` plus one second of closing, faster than :data:`APPROACH_MPS`."""
-    heading = np.array([math.cos(pose[2]), math.sin(pose[2])])
-    for points, _velocity, extent in movers:
-        rel = points - pose[:2]
-        distance = np.hypot(*rel.T) - extent
-        k = int(np.argmin(distance))
-        towards = rel[k] / max(float(np.hypot(*rel[k])), 1e-9)
-        closing = v_mps * float(heading @ towards)
-        if closing > APPROACH_MPS and distance[k] < reach_m + closing:
-            return True
-    return False
+class _Checks:
+    """One shield call's clearance checks, each worked out once.
+
+    ``clearance_for(v, w)`` is the predicted arc's (static, dynamic) clearance; the arcs'
+    speed-free parts, the movers' predicted points and each answer are kept for the call, and
+    :meth:`prefetch` works out several speeds of one turn rate in one array pass (the same
+    numbers as one at a time).
+
+    Args:
+        pose: ``(x_m, y_m, heading_rad)``.
+        points: Static obstacle points (N, 2).
+        known_map: The known map, or ``None``.
+        params: Shield settings.
+        movers: What moves, from :func:`_movers`.
+        needed_m: The robot's radius plus the stop distance (m).
+        w_radps: The commanded turn rate: what :meth:`clearance_for` checks unless told.
+    """
+
+    def __init__(
+        self, pose, points, known_map, params: ShieldParams, movers, needed_m: float, w_radps
+    ) -> None:
+        self.pose, self.points, self.known_map, self.movers = pose, points, known_map, movers
+        self.needed, self.w = needed_m, w_radps
+        self.horizon_s = params.horizon_s
+        self.times = _linspace(params.horizon_s / params.samples, params.horizon_s, params.samples)
+        self.times_m = (
+            _linspace(0.0, params.moving_horizon_s, 4 * params.samples) if movers else None
+        )
+        #: The clearance (m) of the robot's centre now.
+        self.here = _clearance(pose[None, :2], points, known_map)[0]
+        self._arcs: dict[tuple[float, int], _Arcs] = {}
+        self._done: dict[tuple[float, float], tuple[float, float]] = {}
+        self._futures: list[np.ndarray] | None = None
+        self._into: list[tuple[float, float]] | None = None
+
+    def reach(self, v_mps: float) -> float:
+        """A bound (m) on how far the predicted arc at ``v_mps`` takes the centre (its chord is
+        at most ``|v| * horizon``)."""
+        return abs(v_mps) * self.horizon_s * (1.0 + 1e-9) + _REACH_SLACK_M
+
+    def clearance_for(self, v_try: float, w_try: float | None = None) -> tuple[float, float]:
+        """The arc at (v, w): the least clearance (m) of its positions to the static obstacles
+        and the least gap to a mover (``inf`` when nothing moves).
+
+        The static clearance is exact, or, where the centre's clearance less the arc's reach
+        keeps the stop distance already, that lower bound of it (clearance is 1-Lipschitz in
+        the position): every test the shield makes of it comes out the same.
+        """
+        if w_try is None:
+            w_try = self.w
+        done = self._done.get((v_try, w_try))
+        if done is None:
+            self.prefetch([v_try], w_try)
+            done = self._done[(v_try, w_try)]
+        return done
+
+    def prefetch(self, speeds: list[float], w_try: float) -> None:
+        """Works out :meth:`clearance_for` of each speed at ``w_try`` (one array pass)."""
+        done = self._done
+        todo = [v for v in speeds if (v, w_try) not in done]
+        if not todo:
+            return
+        statics: dict[float, float] = {}
+        exact = []
+        for v in todo:
+            bound = self.here - self.reach(v)
+            if bound >= self.needed:
+                statics[v] = bound
+            else:
+                exact.append(v)
+        if exact:
+            positions = self._arc(w_try, 0).positions_many(np.array(exact))
+            clear = _clearance(positions.reshape(-1, 2), self.points, self.known_map)
+            for v, c in zip(exact, clear.reshape(len(exact), -1).min(axis=1), strict=True):
+                statics[v] = c
+        if not self.movers:
+            for v in todo:
+                done[(v, w_try)] = (statics[v], np.inf)
+            return
+        robot = self._arc(w_try, 1).positions_many(np.array(todo))[:, :, None, :]
+        gaps = []
+        for future, (_, _, extent) in zip(self._predicted(), self.movers, strict=True):
+            diff = robot - future
+            gap = np.hypot(diff[..., 0], diff[..., 1]).reshape(len(todo), -1).min(axis=1)
+            gaps.append((gap - extent).tolist())
+        for i, v in enumerate(todo):
+            done[(v, w_try)] = (statics[v], min(g[i] for g in gaps))
+
+    def _arc(self, w_try: float, which: int) -> _Arcs:
+        """The arcs' speed-free parts at ``w_try``, sampled at ``times`` (``which`` 0) or
+        ``times_m`` (1), once per turn rate tried."""
+        key = (w_try, which)
+        arc = self._arcs.get(key)
+        if arc is None:
+            arc = self._arcs[key] = _Arcs(self.pose, w_try, (self.times, self.times_m)[which])
+        return arc
+
+    def _predicted(self) -> list[np.ndarray]:
+        """Each mover's points (K, M, 2) predicted at constant velocity at ``times_m``."""
+        if self._futures is None:
+            times = self.times_m[:, None, None]
+            self._futures = [
+                points[None, :, :] + times * velocity for points, velocity, _ in self.movers
+            ]
+        return self._futures
+
+    def drives_into(self, v_mps: float, reach_m: float) -> bool:
+        """Whether driving at ``v_mps`` along the heading closes on a mover that is within
+        ``reach_m`` plus one second of closing, faster than :data:`APPROACH_MPS`."""
+        if self._into is None:  # per mover: its nearest point's gap and direction
+            pose = self.pose
+            heading = np.array([math.cos(pose[2]), math.sin(pose[2])])
+            into = []
+            for points, _velocity, extent in self.movers:
+                rel = points - pose[:2]
+                distance = np.hypot(*rel.T) - extent
+                k = int(np.argmin(distance))
+                towards = rel[k] / max(float(np.hypot(*rel[k])), 1e-9)
+                into.append((float(heading @ towards), distance[k]))
+            self._into = into
+        for along, distance in self._into:
+            closing = v_mps * along
+            if closing > APPROACH_MPS and distance < reach_m + closing:
+                return True
+        return False
 
 
 class SafetyShield:
@@ -393,7 +502,13 @@ class SafetyShield:
         if not self.params.enabled or step.arrived:
             return step
         percept = step.percept
-        points = np.vstack((percept.memory, percept.cone_points))
+        memory, cones = percept.memory, percept.cone_points
+        if not len(memory):
+            points = cones
+        elif not len(cones):
+            points = memory
+        else:
+            points = np.vstack((memory, cones))
         wheels, kept = shield(
             np.asarray(pose, dtype=float),
             step.wheels,
@@ -434,10 +549,13 @@ def _linspace(start: float, stop: float, num: int) -> np.ndarray:
 
 def _clearance(positions: np.ndarray, points: np.ndarray, known_map: WorldMap | None) -> np.ndarray:
     """Distance (m) from each robot-centre position to the nearest point or known surface."""
-    result = np.full(len(positions), np.inf)
-    if len(points):
+    if known_map is None:
+        if not len(points):
+            return np.full(len(positions), np.inf)
         diff = positions[:, None, :] - points[None, :, :]
-        result = np.hypot(diff[..., 0], diff[..., 1]).min(axis=1)
-    if known_map is not None:
-        result = np.minimum(result, known_map.clearance(positions))
-    return result
+        return np.hypot(diff[..., 0], diff[..., 1]).min(axis=1)
+    known = known_map.clearance(positions)
+    if not len(points):
+        return known
+    diff = positions[:, None, :] - points[None, :, :]
+    return np.minimum(np.hypot(diff[..., 0], diff[..., 1]).min(axis=1), known)
