@@ -112,11 +112,12 @@ class ContactCounter:
         contact = data.contact
         robot, floor = self._robot_ids, self._floor_id
         first: dict[tuple[int, int], int] = {}
-        geoms = zip(contact.geom1[:ncon].tolist(), contact.geom2[:ncon].tolist(), strict=True)
-        for k, (a, b) in enumerate(geoms):
+        for k, (a, b) in enumerate(contact.geom[:ncon].tolist()):  # each (geom1, geom2)
             in_a, in_b = a in robot, b in robot
             if in_a != in_b and (b if in_a else a) != floor:
                 first.setdefault((a, b), k)
+        if not first and not self._pairs:  # the wheels and casters on the floor only
+            return []
         new = [contact.pos[first[pair]].copy() for pair in sorted(set(first) - self._pairs)]
         self._pairs = set(first)
         self.events += len(new)

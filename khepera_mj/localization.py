@@ -48,12 +48,13 @@ class Odometry:
     def __init__(self, params: OdometryParams | None = None) -> None:
         self.params = params or OdometryParams()
         self.pose = np.zeros(3)
-        self._angles: np.ndarray | None = None
+        self._angles: tuple[float, float] | None = None  # at the last update (rad)
 
     def reset(self, pose: Sequence[float], wheel_angles_rad: Sequence[float]) -> None:
         """Starts from a known pose ``(x_m, y_m, heading_rad)`` and encoder angles (rad)."""
         self.pose = np.asarray(pose, dtype=float).copy()
-        self._angles = np.asarray(wheel_angles_rad, dtype=float).copy()
+        left, right = np.asarray(wheel_angles_rad, dtype=float).tolist()
+        self._angles = (left, right)
 
     def update(self, wheel_angles_rad: Sequence[float]) -> np.ndarray:
         """Advances the estimate by the encoder change since the last call.
@@ -64,11 +65,14 @@ class Odometry:
         Returns:
             The new estimated pose ``(x_m, y_m, heading_rad)``.
         """
-        angles = np.asarray(wheel_angles_rad, dtype=float)
         if self._angles is None:
             raise RuntimeError("Odometry.update called before reset")
-        d_left, d_right = (angles - self._angles) * self.params.wheel_radius_m
-        self._angles = angles.copy()
+        left, right = np.asarray(wheel_angles_rad, dtype=float).tolist()
+        # Plain floats: the same IEEE operations as on two-element arrays.
+        last_left, last_right = self._angles
+        radius = self.params.wheel_radius_m
+        d_left, d_right = (left - last_left) * radius, (right - last_right) * radius
+        self._angles = (left, right)
         # Eq. 1 over one encoder increment: wheel travels per unit time, held for 1 s.
         self.pose = unicycle_step(
             self.pose, WheelSpeeds(d_left, d_right), 1.0, self.params.wheel_base_m

@@ -61,6 +61,7 @@ IR_BEAM_HALF_ANGLE_RAD = math.radians(15.0)
 US_BEAM_HALF_ANGLE_RAD = math.radians(20.0)
 
 _SIDES = ("left", "right")
+_XBODY = mujoco.mjtObj.mjOBJ_XBODY
 # Below this rolling speed (m/s) the slip ratio is undefined and reads nan.
 _SLIP_MIN_ROLLING_MPS = 1e-6
 
@@ -84,6 +85,15 @@ class _Handles:
     encoder_vel_adr: np.ndarray
     linvel_adr: int
     angvel_adr: int
+    #: The IR then the ultrasonic rays' addresses, and each sensor's rays as positions among
+    #: its kind's (8 IR groups, 5 ultrasonic ones), for the plain-float reads.
+    range_adr: np.ndarray
+    ir_rays: tuple[tuple[int, ...], ...]
+    us_rays: tuple[tuple[int, ...], ...]
+    #: The encoders' angle then speed addresses (left, right each).
+    encoder_adr: np.ndarray
+    #: The root body then the two wheel bodies (for the slip).
+    slip_body_ids: np.ndarray
 
 
 def _check_range(name: str, value: float, low: float, high: float) -> float:
@@ -225,6 +235,7 @@ class KheperaIV(composer.Robot):
         )
         self.payload_kg = _check_range("payload_kg", payload_kg, 0.0, math.inf)
         self._applied_mps = (0.0, 0.0)
+        self._slip_velocity = np.zeros(6)  # wheel_slip's buffer for mj_objectVelocity
 
         self._mjcf_root = mjcf.from_path(str(robot_xml_path()))
         self._mjcf_root.model = name
@@ -395,18 +406,30 @@ class KheperaIV(composer.Robot):
         if cached is not None and cached.model is physics.model.ptr:
             return cached
         linvel, angvel = self._velocity_sensors
+        root_body_id = int(physics.bind(self.root_body).element_id)
+        wheel_body_ids = np.array(physics.bind(self.wheel_bodies).element_id)
+        ir_adr = np.array(physics.bind(self.ir_beam_sensors).adr)
+        us_adr = np.array(physics.bind(self.us_beam_sensors).adr)
+        encoder_pos_adr = np.array(physics.bind(self.encoder_pos_sensors).adr)
+        encoder_vel_adr = np.array(physics.bind(self.encoder_vel_sensors).adr)
+        positions = np.arange(max(len(ir_adr), len(us_adr)))
         handles = _Handles(
             model=physics.model.ptr,
-            root_body_id=int(physics.bind(self.root_body).element_id),
-            wheel_body_ids=np.array(physics.bind(self.wheel_bodies).element_id),
+            root_body_id=root_body_id,
+            wheel_body_ids=wheel_body_ids,
             wheel_dof_adr=np.array(physics.bind(self.wheel_joints).dofadr),
             actuator_ids=np.array(physics.bind(self.actuators).element_id),
-            ir_adr=np.array(physics.bind(self.ir_beam_sensors).adr),
-            us_adr=np.array(physics.bind(self.us_beam_sensors).adr),
-            encoder_pos_adr=np.array(physics.bind(self.encoder_pos_sensors).adr),
-            encoder_vel_adr=np.array(physics.bind(self.encoder_vel_sensors).adr),
+            ir_adr=ir_adr,
+            us_adr=us_adr,
+            encoder_pos_adr=encoder_pos_adr,
+            encoder_vel_adr=encoder_vel_adr,
             linvel_adr=int(physics.bind(linvel).adr),
             angvel_adr=int(physics.bind(angvel).adr),
+            range_adr=np.concatenate((ir_adr, us_adr)),
+            ir_rays=tuple(map(tuple, positions[: len(ir_adr)].reshape(8, -1).tolist())),
+            us_rays=tuple(map(tuple, positions[: len(us_adr)].reshape(5, -1).tolist())),
+            encoder_adr=np.concatenate((encoder_pos_adr, encoder_vel_adr)),
+            slip_body_ids=np.array([root_body_id, *wheel_body_ids.tolist()], dtype=np.intp),
         )
         self._handles_cache = handles
         return handles
@@ -550,6 +573,11 @@ class KheperaIV(composer.Robot):
         m0, _, _, m3 = data.xmat[body, :4].tolist()
         return np.array([x, y, math.atan2(m3, m0)])
 
+    def get_xy(self, physics) -> tuple[float, float]:
+        """Returns (x m, y m) of the base frame in the world: :meth:`get_pose`'s first two."""
+        x, y, _ = physics.data.ptr.xpos[self._handles(physics).root_body_id].tolist()
+        return x, y
+
     def get_velocity(self, physics, heading_rad: float | None = None) -> tuple[float, float]:
         """Returns (forward speed m/s along the heading, yaw rate rad/s), world frame.
 
@@ -569,9 +597,8 @@ class KheperaIV(composer.Robot):
 
     def read_ir(self, physics) -> np.ndarray:
         """IR distances from the rim (m), shape (8,); `inf` beyond the range or on a miss."""
-        raw = physics.data.ptr.sensordata[self._handles(physics).ir_adr]
-        ranges = np.where((raw < 0.0) | (raw > self.ir_max_range_m), np.inf, raw)
-        return ranges.reshape(8, -1).min(axis=1)
+        h = self._handles(physics)
+        return np.array(self._ir(physics.data.ptr.sensordata[h.ir_adr].tolist(), h.ir_rays))
 
     def read_ultrasonic(self, physics) -> np.ndarray:
         """Ultrasonic distances from the rim (m), shape (5,).
@@ -581,15 +608,55 @@ class KheperaIV(composer.Robot):
         or three (axis and +-`us_beam_half_angle_rad`, nearest echo) when that is set. The
         real beam is about 85 deg wide at -6 dB, so an object off the rays is missed.
         """
-        raw = physics.data.ptr.sensordata[self._handles(physics).us_adr]
-        raw = np.where(raw < 0.0, np.inf, raw).reshape(5, -1).min(axis=1)
-        out = np.where(raw > self.us_max_range_m, np.inf, raw)
-        return np.where(raw < self.us_min_range_m, US_OBJECT_NEAR_M, out)
+        h = self._handles(physics)
+        return np.array(self._ultrasonic(physics.data.ptr.sensordata[h.us_adr].tolist(), h.us_rays))
+
+    def read_rangefinders(self, physics) -> np.ndarray:
+        """:meth:`read_ir` then :meth:`read_ultrasonic` (m), shape (13,), in one read."""
+        h = self._handles(physics)
+        raw = physics.data.ptr.sensordata[h.range_adr].tolist()
+        us = self._ultrasonic(raw[len(h.ir_adr) :], h.us_rays)
+        return np.array(self._ir(raw, h.ir_rays) + us)
+
+    def _ir(self, raw: list[float], rays) -> list[float]:
+        """Each IR sensor's nearest echo within the range among its rays' raw readings
+        (MuJoCo's -1 for a miss), ``inf`` for none (``nan`` when one reads ``nan``)."""
+        top, out = self.ir_max_range_m, []
+        for group in rays:
+            best = math.inf
+            for k in group:
+                r = raw[k]
+                if 0.0 <= r <= top:
+                    if r < best:
+                        best = r
+                elif r != r:
+                    best = r
+                    break
+            out.append(best)
+        return out
+
+    def _ultrasonic(self, raw: list[float], rays) -> list[float]:
+        """Each transducer's nearest echo among its rays' raw readings, as
+        :meth:`read_ultrasonic` reports it."""
+        top, near, out = self.us_max_range_m, self.us_min_range_m, []
+        for group in rays:
+            best = math.inf
+            for k in group:
+                r = raw[k]
+                if r >= 0.0:
+                    if r < best:
+                        best = r
+                elif r != r:
+                    best = r
+                    break
+            out.append(US_OBJECT_NEAR_M if best < near else math.inf if best > top else best)
+        return out
 
     def read_encoders(self, physics) -> tuple[np.ndarray, np.ndarray]:
         """Returns (wheel angles rad (2,), wheel speeds rad/s (2,)), (left, right)."""
-        h, sensordata = self._handles(physics), physics.data.ptr.sensordata
-        return sensordata[h.encoder_pos_adr], sensordata[h.encoder_vel_adr]
+        h = self._handles(physics)
+        angles, speeds = physics.data.ptr.sensordata[h.encoder_adr].reshape(2, 2)
+        return angles, speeds
 
     def wheel_slip(self, physics) -> np.ndarray:
         """Longitudinal slip ratio of each wheel, (left, right).
@@ -600,31 +667,25 @@ class KheperaIV(composer.Robot):
         ground; `nan` when the wheel barely turns (|r * omega| < 1e-6 m/s).
         """
         h = self._handles(physics)
-        model, data = physics.model.ptr, physics.data.ptr
-        velocity = np.zeros(6)
-        mujoco.mj_objectVelocity(
-            model, data, mujoco.mjtObj.mjOBJ_XBODY, h.root_body_id, velocity, 0
-        )
+        model, data = h.model, physics.data.ptr  # _handles checked it is this physics' model
+        velocity = self._slip_velocity
+        mujoco.mj_objectVelocity(model, data, _XBODY, h.root_body_id, velocity, 0)
         # Plain floats from here: the same IEEE operations as on numpy scalars, cheaper.
         wx, wy, wz, vx, vy, _ = velocity.tolist()  # forward is horizontal: v_z does not count
-        xmat = data.xmat[h.root_body_id]
-        m0, m3 = float(xmat[0]), float(xmat[3])
+        m0, _, _, m3 = data.xmat[h.root_body_id, :4].tolist()
         norm = math.hypot(m0, m3)
         fx, fy = m0 / norm, m3 / norm
-        xpos = data.xpos
-        bx, by, bz = xpos[h.root_body_id].tolist()
+        (bx, by, bz), *wheels = data.xpos[h.slip_body_ids].tolist()
         radius = self.wheel_radius_m
         slip = [math.nan, math.nan]
-        qvel = data.qvel
-        for i, (body, dof) in enumerate(
-            zip(h.wheel_body_ids.tolist(), h.wheel_dof_adr.tolist(), strict=True)
+        for i, ((cx, cy, cz), omega) in enumerate(
+            zip(wheels, data.qvel[h.wheel_dof_adr].tolist(), strict=True)
         ):
-            cx, cy, cz = xpos[body].tolist()
             # The contact point's offset from the base origin, and its velocity v + w x r.
             rx, ry = cx - bx, cy - by
             rz = cz - radius - bz
             v_ground = (vx + wy * rz - wz * ry) * fx + (vy + wz * rx - wx * rz) * fy
-            rolling = float(qvel[dof]) * radius
+            rolling = omega * radius
             if abs(rolling) >= _SLIP_MIN_ROLLING_MPS:
                 slip[i] = (rolling - v_ground) / abs(rolling)
         return np.array(slip)

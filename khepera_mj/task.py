@@ -494,11 +494,11 @@ class NavigationTask(composer.Task):
 
     def _sense(self, physics, random_state: np.random.RandomState) -> np.ndarray:
         """IR then ultrasonic ranges (m), with the scenario's noise and dropout applied."""
-        ir = self._robot.read_ir(physics)
-        us = self._robot.read_ultrasonic(physics)
-        if random_state is None:  # read while the environment is built: no episode stream yet
-            return np.concatenate((ir, us))
-        ir, us = corrupt_ranges(ir, us, self._range_noise, random_state)
+        ranges = self._robot.read_rangefinders(physics)
+        # Read while the environment is built (no episode stream yet), or nothing to apply.
+        if random_state is None or not self._range_noise.active:
+            return ranges
+        ir, us = corrupt_ranges(ranges[:8], ranges[8:], self._range_noise, random_state)
         return np.concatenate((ir, us))
 
     def after_step(self, physics, random_state) -> None:
@@ -515,8 +515,9 @@ class NavigationTask(composer.Task):
         clearance = self._clearance(physics, pose)
         # The pose just read gives the heading and, without odometry, the estimate (the
         # records copy both).
-        forward_mps, _ = self._robot.get_velocity(physics, heading_rad=pose[2])
-        velocity = forward_mps * np.array([math.cos(pose[2]), math.sin(pose[2])])
+        heading = float(pose[2])
+        forward_mps, _ = self._robot.get_velocity(physics, heading_rad=heading)
+        velocity = (forward_mps * math.cos(heading), forward_mps * math.sin(heading))
         self._new_contacts = self._contacts.update(physics, clearance, pose[:2], velocity)
         self.records.append(
             time_s,
@@ -578,7 +579,7 @@ class NavigationTask(composer.Task):
 
     def goal_reached(self, physics) -> bool:
         """True when the robot's real centre is within the goal tolerance."""
-        x, y, _ = self._robot.get_pose(physics).tolist()
+        x, y = self._robot.get_xy(physics)
         goal_x, goal_y = self.scenario.goal_xy_m
         distance = np.hypot(x - goal_x, y - goal_y)
         return bool(distance < self.scenario.goal_tolerance_m)
