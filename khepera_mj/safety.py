@@ -523,9 +523,7 @@ class SafetyShield:
         )
         if kept == 0.0 and step.view is not None:
             wheels = self._unstick(wheels, step.view.prefer_side)
-        return dataclasses.replace(
-            step, wheels=WheelSpeeds(float(wheels[0]), float(wheels[1])), shield_scale=kept
-        )
+        return _replaced(step, WheelSpeeds(float(wheels[0]), float(wheels[1])), kept)
 
     def _unstick(self, wheels: WheelSpeeds, prefer_side: int) -> WheelSpeeds:
         """With the way ahead blocked and hardly any turn asked for, turn in place."""
@@ -537,6 +535,20 @@ class SafetyShield:
         # Keep the controller's own sense of turn when it has one, else the preferred side.
         side = int(np.sign(w)) if abs(w) > 1e-3 else (prefer_side or 1)
         return wheel_speeds_from_unicycle(0.0, side * turn, base)
+
+
+def _replaced(step: NavigatorStep, wheels: WheelSpeeds, kept: float) -> NavigatorStep:
+    """``dataclasses.replace(step, wheels=wheels, shield_scale=kept)``: a step has no
+    ``__post_init__``, so its fields are copied as they are, without running the frozen
+    dataclass's ``__init__`` again (most of ``replace``'s cost)."""
+    cls = type(step)
+    if hasattr(cls, "__post_init__") or not hasattr(step, "__dict__"):
+        return dataclasses.replace(step, wheels=wheels, shield_scale=kept)
+    new = object.__new__(cls)
+    fields = new.__dict__
+    fields.update(step.__dict__)
+    fields["wheels"], fields["shield_scale"] = wheels, kept
+    return new
 
 
 @functools.lru_cache(maxsize=64)

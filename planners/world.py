@@ -259,7 +259,9 @@ class WorldMap:
             Array of shape (...): positive in free space, negative inside an obstacle or
             outside the arena.
         """
-        p = _as_points(points_xy)
+        p = points_xy
+        if not (type(p) is np.ndarray and p.dtype == np.float64 and p.shape[-1:] == (2,)):
+            p = _as_points(points_xy)
         if not self.obstacles:
             return self.wall_clearance(p)
         count = p.size // 2
@@ -538,14 +540,17 @@ class _CellIndex:
     def clearance(self, points: list[list[float]]) -> list[float] | None:
         """Signed clearance of each point, or ``None`` if one lies outside the grid."""
         out = []
-        width, height, ny = self.width_m, self.height_m, self.ny
+        width, height, ny, hx, hy = self.width_m, self.height_m, self.ny, self.hx, self.hy
+        last_i, last_j, cells = self.nx - 1, ny - 1, self.cells
         hypot = np.hypot
+        # Conditional expressions in place of min(a, b) (which is ``b if b < a else a``).
         for x, y in points:
             if not (0.0 <= x < width and 0.0 <= y < height):
                 return None
-            i = min(int(x / self.hx), self.nx - 1)
-            j = min(int(y / self.hy), ny - 1)
-            boxes, circles = self.cells[i * ny + j]
+            i, j = int(x / hx), int(y / hy)
+            boxes, circles = cells[
+                (i if i < last_i else last_i) * ny + (j if j < last_j else last_j)
+            ]
             best = math.inf
             for x0, y0, x1, y1 in boxes:
                 dx = x0 - x if x0 - x >= x - x1 else x - x1
@@ -562,7 +567,10 @@ class _CellIndex:
                 d = float(hypot(x - cx, y - cy)) - r
                 if d < best:
                     best = d
-            wall = min(min(x, width - x), min(y, height - y))
+            across, up = width - x, height - y
+            wall_x = across if across < x else x
+            wall_y = up if up < y else y
+            wall = wall_y if wall_y < wall_x else wall_x
             out.append(wall if wall < best else best)
         return out
 
