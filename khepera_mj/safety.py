@@ -238,9 +238,11 @@ def shield(
     moving = bool(movers)
     if v == 0.0 and not moving:
         return wheels, 1.0
-    checks = _Checks(pose, points, known_map, params, movers, needed, w)
+    here = _clearance(pose[None, :2], points, known_map)[0]
+    if not moving and here - _reach(v, params.horizon_s) >= needed:
+        return wheels, 1.0  # the command's arc cannot come within the stop distance
+    checks = _Checks(pose, points, known_map, params, movers, needed, w, here)
     clearance_for, prefetch = checks.clearance_for, checks.prefetch
-    here = checks.here
     slide = geometry.body_radius_m + params.slide_distance_m
 
     def keeps_clear(static: float, sliding: bool = False) -> bool:
@@ -342,6 +344,13 @@ def _movers(
 _REACH_SLACK_M = 1e-9
 
 
+def _reach(v_mps: float, horizon_s: float) -> float:
+    """A bound (m) on how far the predicted arc at ``v_mps`` takes the centre (its chord is at
+    most ``|v| * horizon``): a clearance of the centre less this that keeps the stop distance
+    keeps it all along the arc (clearance is 1-Lipschitz in the position)."""
+    return abs(v_mps) * horizon_s * (1.0 + 1e-9) + _REACH_SLACK_M
+
+
 class _Checks:
     """One shield call's clearance checks, each worked out once.
 
@@ -358,10 +367,19 @@ class _Checks:
         movers: What moves, from :func:`_movers`.
         needed_m: The robot's radius plus the stop distance (m).
         w_radps: The commanded turn rate: what :meth:`clearance_for` checks unless told.
+        here_m: The clearance (m) of the robot's centre now.
     """
 
     def __init__(
-        self, pose, points, known_map, params: ShieldParams, movers, needed_m: float, w_radps
+        self,
+        pose,
+        points,
+        known_map,
+        params: ShieldParams,
+        movers,
+        needed_m: float,
+        w_radps: float,
+        here_m: float,
     ) -> None:
         self.pose, self.points, self.known_map, self.movers = pose, points, known_map, movers
         self.needed, self.w = needed_m, w_radps
@@ -370,17 +388,15 @@ class _Checks:
         self.times_m = (
             _linspace(0.0, params.moving_horizon_s, 4 * params.samples) if movers else None
         )
-        #: The clearance (m) of the robot's centre now.
-        self.here = _clearance(pose[None, :2], points, known_map)[0]
+        self.here = here_m
         self._arcs: dict[tuple[float, int], _Arcs] = {}
         self._done: dict[tuple[float, float], tuple[float, float]] = {}
         self._futures: list[np.ndarray] | None = None
         self._into: list[tuple[float, float]] | None = None
 
     def reach(self, v_mps: float) -> float:
-        """A bound (m) on how far the predicted arc at ``v_mps`` takes the centre (its chord is
-        at most ``|v| * horizon``)."""
-        return abs(v_mps) * self.horizon_s * (1.0 + 1e-9) + _REACH_SLACK_M
+        """See :func:`_reach`."""
+        return _reach(v_mps, self.horizon_s)
 
     def clearance_for(self, v_try: float, w_try: float | None = None) -> tuple[float, float]:
         """The arc at (v, w): the least clearance (m) of its positions to the static obstacles
