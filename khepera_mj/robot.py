@@ -28,6 +28,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import dataclasses
 import functools
 import math
+from typing import NamedTuple
 
 import mujoco
 import numpy as np
@@ -94,6 +95,24 @@ class _Handles:
     encoder_adr: np.ndarray
     #: The root body then the two wheel bodies (for the slip).
     slip_body_ids: np.ndarray
+
+
+class RobotState(NamedTuple):
+    """What :meth:`KheperaIV.read_state` reads: the robot's state after a physics step.
+
+    Attributes:
+        pose: ``(x m, y m, heading rad)``, as :meth:`KheperaIV.get_pose`.
+        wheel_angles_rad: Encoder angles (left, right), as :meth:`KheperaIV.read_encoders`...
+        wheel_speeds_radps: ...and the encoder rates (rad/s).
+        forward_mps: Speed along the heading (m/s), as :meth:`KheperaIV.get_velocity`.
+        slip: Each wheel's slip ratio, as :meth:`KheperaIV.wheel_slip`.
+    """
+
+    pose: np.ndarray
+    wheel_angles_rad: np.ndarray
+    wheel_speeds_radps: np.ndarray
+    forward_mps: float
+    slip: np.ndarray
 
 
 def _check_range(name: str, value: float, low: float, high: float) -> float:
@@ -667,15 +686,21 @@ class KheperaIV(composer.Robot):
         ground; `nan` when the wheel barely turns (|r * omega| < 1e-6 m/s).
         """
         h = self._handles(physics)
-        model, data = h.model, physics.data.ptr  # _handles checked it is this physics' model
+        data = physics.data.ptr
+        m0, _, _, m3 = data.xmat[h.root_body_id, :4].tolist()
+        return np.array(self._slip(h, data, m0, m3, data.xpos[h.slip_body_ids].tolist()))
+
+    def _slip(self, h: _Handles, data, m0: float, m3: float, bodies: list) -> list[float]:
+        """:meth:`wheel_slip` given the root body's xmat[0] and xmat[3] and the positions of
+        the root then the two wheel bodies."""
         velocity = self._slip_velocity
-        mujoco.mj_objectVelocity(model, data, _XBODY, h.root_body_id, velocity, 0)
+        # h.model: _handles checked it is this physics' model.
+        mujoco.mj_objectVelocity(h.model, data, _XBODY, h.root_body_id, velocity, 0)
         # Plain floats from here: the same IEEE operations as on numpy scalars, cheaper.
         wx, wy, wz, vx, vy, _ = velocity.tolist()  # forward is horizontal: v_z does not count
-        m0, _, _, m3 = data.xmat[h.root_body_id, :4].tolist()
         norm = math.hypot(m0, m3)
         fx, fy = m0 / norm, m3 / norm
-        (bx, by, bz), *wheels = data.xpos[h.slip_body_ids].tolist()
+        (bx, by, bz), *wheels = bodies
         radius = self.wheel_radius_m
         slip = [math.nan, math.nan]
         for i, ((cx, cy, cz), omega) in enumerate(
@@ -688,4 +713,26 @@ class KheperaIV(composer.Robot):
             rolling = omega * radius
             if abs(rolling) >= _SLIP_MIN_ROLLING_MPS:
                 slip[i] = (rolling - v_ground) / abs(rolling)
-        return np.array(slip)
+        return slip
+
+    def read_state(self, physics) -> RobotState:
+        """:meth:`get_pose`, :meth:`read_encoders`, :meth:`get_velocity`'s forward speed and
+        :meth:`wheel_slip` of the current state, the same numbers, read in one pass (what a
+        task records after each control period)."""
+        h = self._handles(physics)
+        data = physics.data.ptr
+        root = h.root_body_id
+        bodies = data.xpos[h.slip_body_ids].tolist()
+        m0, _, _, m3 = data.xmat[root, :4].tolist()
+        x, y, _ = bodies[0]
+        heading = math.atan2(m3, m0)
+        encoders = data.sensordata[h.encoder_adr]
+        lx, ly, _ = data.sensordata[h.linvel_adr : h.linvel_adr + 3].tolist()
+        angles, speeds = encoders.reshape(2, 2)
+        return RobotState(
+            pose=np.array([x, y, heading]),
+            wheel_angles_rad=angles,
+            wheel_speeds_radps=speeds,
+            forward_mps=lx * math.cos(heading) + ly * math.sin(heading),
+            slip=np.array(self._slip(h, data, m0, m3, bodies)),
+        )

@@ -504,9 +504,9 @@ class NavigationTask(composer.Task):
     def after_step(self, physics, random_state) -> None:
         # The physics moved on: the next reading is a new one.
         self._ranges = self._observed = None
-        angles, speeds = self._robot.read_encoders(physics)
-        self._odometry.update(angles)
-        pose = self._robot.get_pose(physics)
+        state = self._robot.read_state(physics)  # pose, encoders, forward speed, slip
+        self._odometry.update(state.wheel_angles_rad)
+        pose = state.pose
         time_s = float(physics.data.time)
         width, height = self.scenario.arena_size_m
         if self.left_arena_at_s is None and not (0.0 < pose[0] < width and 0.0 < pose[1] < height):
@@ -515,8 +515,7 @@ class NavigationTask(composer.Task):
         clearance = self._clearance(physics, pose)
         # The pose just read gives the heading and, without odometry, the estimate (the
         # records copy both).
-        heading = float(pose[2])
-        forward_mps, _ = self._robot.get_velocity(physics, heading_rad=heading)
+        heading, forward_mps = float(pose[2]), state.forward_mps
         velocity = (forward_mps * math.cos(heading), forward_mps * math.sin(heading))
         self._new_contacts = self._contacts.update(physics, clearance, pose[:2], velocity)
         self.records.append(
@@ -527,8 +526,8 @@ class NavigationTask(composer.Task):
             self._last_error,
             int(self._mode),
             self._command,
-            speeds * self._robot.wheel_radius_m,
-            self._robot.wheel_slip(physics),
+            state.wheel_speeds_radps * self._robot.wheel_radius_m,
+            state.slip,
             clearance,
             self.contact_events,
         )

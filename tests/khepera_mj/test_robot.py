@@ -199,6 +199,35 @@ def test_wheels_roll_without_slip_on_the_nominal_floor(build_world):
     assert np.max(np.abs(after_transient)) < 0.02
 
 
+@pytest.mark.sim
+@pytest.mark.parametrize(
+    "cones_rad",
+    [(0.0, 0.0), (robot_module.IR_BEAM_HALF_ANGLE_RAD, robot_module.US_BEAM_HALF_ANGLE_RAD)],
+)
+def test_the_one_pass_reads_give_the_separate_reads_numbers(build_world, cones_rad):
+    """read_state and read_rangefinders are get_pose, read_encoders, get_velocity's forward
+    speed, wheel_slip, read_ir and read_ultrasonic, to the bit, while the robot drives and
+    turns by a wall."""
+    ir_cone, us_cone = cones_rad
+    physics, robot, _ = build_world(
+        robot=KheperaIV(ir_beam_half_angle_rad=ir_cone, us_beam_half_angle_rad=us_cone),
+        boxes=[([0.3, 0.0, 0.1], [0.01, 1.5, 0.1])],
+    )
+    robot.set_pose(physics, 0.0, 0.0, 0.3)
+    robot.set_wheel_speeds(physics, 0.3, 0.5)
+    for _ in range(round(0.4 / DT)):
+        physics.step()
+        state = robot.read_state(physics)
+        angles, speeds = robot.read_encoders(physics)
+        assert state.pose.tobytes() == robot.get_pose(physics).tobytes()
+        assert state.wheel_angles_rad.tobytes() == angles.tobytes()
+        assert state.wheel_speeds_radps.tobytes() == speeds.tobytes()
+        assert state.forward_mps == robot.get_velocity(physics, float(state.pose[2]))[0]
+        assert state.slip.tobytes() == robot.wheel_slip(physics).tobytes()
+        separate = np.concatenate((robot.read_ir(physics), robot.read_ultrasonic(physics)))
+        assert robot.read_rangefinders(physics).tobytes() == separate.tobytes()
+
+
 def test_slip_is_nan_for_a_still_wheel(build_world):
     physics, robot, _ = build_world()
     robot.set_pose(physics, 0.0, 0.0, 0.0)
