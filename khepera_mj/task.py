@@ -447,14 +447,18 @@ class NavigationTask(composer.Task):
         self._last_reference = _posture(ref)
         self._last_error = np.asarray(posture_error(pose, ref))
 
+    def _uses_odometry(self) -> bool:
+        """Whether the pose estimate is the odometry's (else it is the true pose)."""
+        return self.scenario.navigator.localization == "odometry" and self._odometry is not None
+
     def _pose_estimate(self, physics) -> np.ndarray:
-        if self.scenario.navigator.localization == "odometry" and self._odometry is not None:
+        if self._uses_odometry():
             return self._odometry.pose.copy()
         return self._robot.get_pose(physics)
 
     def _estimate_from(self, pose: np.ndarray) -> np.ndarray:
         """:meth:`_pose_estimate` given the true pose of the same state."""
-        if self.scenario.navigator.localization == "odometry" and self._odometry is not None:
+        if self._uses_odometry():
             return self._odometry.pose.copy()
         return pose
 
@@ -505,7 +509,8 @@ class NavigationTask(composer.Task):
         # The physics moved on: the next reading is a new one.
         self._ranges = self._observed = None
         state = self._robot.read_state(physics)  # pose, encoders, forward speed, slip
-        self._odometry.update(state.wheel_angles_rad)
+        if self._uses_odometry():  # nothing else reads the odometry's estimate
+            self._odometry.update(state.wheel_angles_rad)
         pose = state.pose
         time_s = float(physics.data.time)
         width, height = self.scenario.arena_size_m
