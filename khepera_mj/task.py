@@ -447,14 +447,18 @@ class NavigationTask(composer.Task):
         self._last_reference = _posture(ref)
         self._last_error = np.asarray(posture_error(pose, ref))
 
+    def _uses_odometry(self) -> bool:
+        """Whether the pose estimate is the odometry's (else it is the true pose)."""
+        return self.scenario.navigator.localization == "odometry" and self._odometry is not None
+
     def _pose_estimate(self, physics) -> np.ndarray:
-        if self.scenario.navigator.localization == "odometry" and self._odometry is not None:
+        if self._uses_odometry():
             return self._odometry.pose.copy()
         return self._robot.get_pose(physics)
 
     def _estimate_from(self, pose: np.ndarray) -> np.ndarray:
         """:meth:`_pose_estimate` given the true pose of the same state."""
-        if self.scenario.navigator.localization == "odometry" and self._odometry is not None:
+        if self._uses_odometry():
             return self._odometry.pose.copy()
         return pose
 
@@ -494,19 +498,20 @@ class NavigationTask(composer.Task):
 
     def _sense(self, physics, random_state: np.random.RandomState) -> np.ndarray:
         """IR then ultrasonic ranges (m), with the scenario's noise and dropout applied."""
-        ir = self._robot.read_ir(physics)
-        us = self._robot.read_ultrasonic(physics)
-        if random_state is None:  # read while the environment is built: no episode stream yet
-            return np.concatenate((ir, us))
-        ir, us = corrupt_ranges(ir, us, self._range_noise, random_state)
+        ranges = self._robot.read_rangefinders(physics)
+        # Read while the environment is built (no episode stream yet), or nothing to apply.
+        if random_state is None or not self._range_noise.active:
+            return ranges
+        ir, us = corrupt_ranges(ranges[:8], ranges[8:], self._range_noise, random_state)
         return np.concatenate((ir, us))
 
     def after_step(self, physics, random_state) -> None:
         # The physics moved on: the next reading is a new one.
         self._ranges = self._observed = None
-        angles, speeds = self._robot.read_encoders(physics)
-        self._odometry.update(angles)
-        pose = self._robot.get_pose(physics)
+        state = self._robot.read_state(physics)  # pose, encoders, forward speed, slip
+        if self._uses_odometry():  # nothing else reads the odometry's estimate
+            self._odometry.update(state.wheel_angles_rad)
+        pose = state.pose
         time_s = float(physics.data.time)
         width, height = self.scenario.arena_size_m
         if self.left_arena_at_s is None and not (0.0 < pose[0] < width and 0.0 < pose[1] < height):
@@ -515,8 +520,8 @@ class NavigationTask(composer.Task):
         clearance = self._clearance(physics, pose)
         # The pose just read gives the heading and, without odometry, the estimate (the
         # records copy both).
-        forward_mps, _ = self._robot.get_velocity(physics, heading_rad=pose[2])
-        velocity = forward_mps * np.array([math.cos(pose[2]), math.sin(pose[2])])
+        heading, forward_mps = float(pose[2]), state.forward_mps
+        velocity = (forward_mps * math.cos(heading), forward_mps * math.sin(heading))
         self._new_contacts = self._contacts.update(physics, clearance, pose[:2], velocity)
         self.records.append(
             time_s,
@@ -526,8 +531,8 @@ class NavigationTask(composer.Task):
             self._last_error,
             int(self._mode),
             self._command,
-            speeds * self._robot.wheel_radius_m,
-            self._robot.wheel_slip(physics),
+            state.wheel_speeds_radps * self._robot.wheel_radius_m,
+            state.slip,
             clearance,
             self.contact_events,
         )
@@ -578,7 +583,7 @@ class NavigationTask(composer.Task):
 
     def goal_reached(self, physics) -> bool:
         """True when the robot's real centre is within the goal tolerance."""
-        x, y, _ = self._robot.get_pose(physics).tolist()
+        x, y = self._robot.get_xy(physics)
         goal_x, goal_y = self.scenario.goal_xy_m
         distance = np.hypot(x - goal_x, y - goal_y)
         return bool(distance < self.scenario.goal_tolerance_m)
