@@ -139,15 +139,10 @@ class _Arcs:
 
     def positions(self, v_mps: float) -> np.ndarray:
         """Positions (K, 2) on the arc driven at ``v_mps``."""
-        chord = v_mps * self._times * self._sinc
-        out = np.empty((len(chord), 2))
-        out[:, 0] = self._x + chord * self._cos
-        out[:, 1] = self._y + chord * self._sin
-        return out
+        return self.positions_many(np.array([v_mps], dtype=float))[0]
 
     def positions_many(self, speeds_mps: np.ndarray) -> np.ndarray:
-        """Positions (V, K, 2) on the arcs driven at each of the speeds (V,): for each, the
-        same numbers as :meth:`positions`."""
+        """Positions (V, K, 2) on the arcs driven at each of the speeds (V,)."""
         chord = speeds_mps[:, None] * self._times * self._sinc
         out = np.empty((*chord.shape, 2))
         out[..., 0] = self._x + chord * self._cos
@@ -577,13 +572,9 @@ def _linspace(start: float, stop: float, num: int) -> np.ndarray:
 
 def _clearance(positions: np.ndarray, points: np.ndarray, known_map: WorldMap | None) -> np.ndarray:
     """Distance (m) from each robot-centre position to the nearest point or known surface."""
-    if known_map is None:
-        if not len(points):
-            return np.full(len(positions), np.inf)
-        diff = positions[:, None, :] - points[None, :, :]
-        return np.hypot(diff[..., 0], diff[..., 1]).min(axis=1)
-    known = known_map.clearance(positions)
+    known = None if known_map is None else known_map.clearance(positions)
     if not len(points):
-        return known
+        return np.full(len(positions), np.inf) if known is None else known
     diff = positions[:, None, :] - points[None, :, :]
-    return np.minimum(np.hypot(diff[..., 0], diff[..., 1]).min(axis=1), known)
+    nearest = np.hypot(diff[..., 0], diff[..., 1]).min(axis=1)
+    return nearest if known is None else np.minimum(nearest, known)
